@@ -1,8 +1,7 @@
-"""The `capsule` command line: `capsule --help` lists the subcommands."""
-import argparse
-import sys
+"""Subcommands of the production solver: `capsule run`, `capsule demo`, `capsule bench`.
 
-from . import __version__
+`register(subparsers)` adds them to the `capsule` parser (comparisons/cli.py builds it).
+"""
 
 
 def _cmd_demo(args):
@@ -13,24 +12,7 @@ def _cmd_demo(args):
     return 0
 
 
-def build_parser():
-    p = argparse.ArgumentParser(prog="capsule", description=__doc__)
-    p.add_argument("--version", action="version", version=f"capsule {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+def register(sub):
+    """Add the solver's subcommands to an argparse subparsers object."""
     d = sub.add_parser("demo", help="a short demonstration run")
     d.set_defaults(func=_cmd_demo)
-    return p
-
-
-def main(argv=None):
-    """Entry point of the `capsule` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 0
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

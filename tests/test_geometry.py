@@ -99,3 +99,22 @@ def test_nodal_areas_sum_and_rings():
     assert 0.9 < q.min() <= q.max() <= 1.0 + 1e-12
     s = mesh_statistics(x, f)
     assert s["nodes"] == 642 and s["edge_min"] < s["edge_max"]
+
+
+@pytest.mark.parametrize("alpha,beta", [(0.0, np.pi / 2), (0.0, 0.0), (0.0, np.pi / 6), (np.pi / 6, np.pi / 3)])
+def test_initial_orientation(alpha, beta):
+    from bim_capsule.geometry import body_normal, end_to_end, place
+    m = build_rest_mesh(CapsuleShape("curved", r_p=4.8, K=0.36, level=2))
+    x = place(m.x, m.tips, m.marker, alpha, beta)
+    p = end_to_end(x, m.tips)
+    n = body_normal(x, m.tips, m.marker)
+    np.testing.assert_allclose(p, [np.cos(alpha), 0, np.sin(alpha)], atol=1e-13)
+    n_prime = np.array([-np.sin(alpha), 0, np.cos(alpha)])
+    np.testing.assert_allclose(n, np.cos(beta) * n_prime + np.sin(beta) * np.array([0, 1, 0]), atol=1e-13)
+    np.testing.assert_allclose(0.5 * (x[m.tips[0]] + x[m.tips[1]]), 0, atol=1e-14)
+    # rigid motion: all pairwise distances kept
+    np.testing.assert_allclose(np.linalg.norm(x[5] - x[17]), np.linalg.norm(m.x[5] - m.x[17]), rtol=1e-13)
+    if (alpha, beta) == (0.0, np.pi / 2):
+        np.testing.assert_allclose(x, m.x - 0.5 * (m.x[m.tips[0]] + m.x[m.tips[1]]), atol=1e-14)
+    # the convex side: the marker sits on the +n side of the tip chord for a curved capsule
+    assert np.dot(x[m.marker], n) > 0

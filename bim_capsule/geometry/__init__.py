@@ -10,3 +10,6 @@ __all__ = ["icosphere", "n_nodes", "n_faces", "CapsuleShape", "RestMesh", "build
            "edges", "vertex_faces", "one_rings", "face_area_vectors", "face_areas",
            "face_normals", "vertex_normals", "nodal_areas", "enclosed_volume", "surface_area",
            "volume_centroid", "edge_lengths", "triangle_quality", "mesh_statistics"]
+from .orientation import end_to_end, body_normal, orientation_frame, place
+
+__all__ += ["end_to_end", "body_normal", "orientation_frame", "place"]

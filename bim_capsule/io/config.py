@@ -1,0 +1,187 @@
+"""Run configuration: TOML schema, `--set table.key=value` overrides, validation.
+
+The file has the tables [capsule], [membrane], [initial] and [run] (README, "Configuration");
+unknown tables or keys, wrong types and out-of-range values are rejected with a ValueError that
+names the key and the allowed range. Other packages may declare extra tables of their own
+(e.g. fem_capsule's [fem]) via `extra_tables`; those are passed through unvalidated.
+"""
+from dataclasses import asdict, dataclass, field, replace
+import math
+import tomllib
+
+from ..geometry.shapes import CapsuleShape
+from ..membrane import MembraneParams
+
+SCHEMES = ("ab2", "implicit")
+SCHEME_ALIASES = {"stiff": "implicit", "rosenbrock": "implicit", "adams-bashforth": "ab2"}
+CA_RANGE = (1e-4, 10.0)
+
+
+def _check_range(name, value, lo, hi, lo_open=False):
+    ok = (lo < value if lo_open else lo <= value) and value <= hi
+    if not ok or math.isnan(value):
+        bra = "(" if lo_open else "["
+        raise ValueError(f"{name} must be in {bra}{lo}, {hi}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial orientation (physics.md): p = (cos α, 0, sin α), n = cos β n' + sin β ŷ (radians)."""
+    alpha: float = 0.0
+    beta: float = math.pi / 2
+
+    def __post_init__(self):
+        _check_range("initial.alpha", self.alpha, -math.pi, math.pi)
+        _check_range("initial.beta", self.beta, -math.pi, math.pi)
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """Time integration and output (times in units of 1/γ̇).
+
+    t_end            : final time γ̇t
+    scheme           : "ab2" (the study's Adams–Bashforth, Δt = step_factor·Ca·l_min) or "implicit"
+    output_every     : interval of the observables (t, p, n, com, volume, area, energy)
+    snapshot_every   : interval of the node positions
+    step_factor      : AB2 step factor (the study's 0.02)
+    rtol, atol       : error tolerances of the implicit integrator
+    dt_max           : largest step of the implicit integrator
+    checkpoint_every : wall-clock seconds between checkpoints
+    max_volume_change: relative volume change that stops the run as unstable
+    """
+    t_end: float = 10.0
+    scheme: str = "ab2"
+    output_every: float = 0.05
+    snapshot_every: float = 5.0
+    step_factor: float = 0.02
+    rtol: float = 1e-4
+    atol: float = 1e-6
+    dt_max: float = 0.5
+    checkpoint_every: float = 60.0
+    max_volume_change: float = 0.05
+
+    def __post_init__(self):
+        scheme = SCHEME_ALIASES.get(self.scheme, self.scheme)
+        if scheme not in SCHEMES:
+            raise ValueError(f"run.scheme must be one of {SCHEMES} (aliases {sorted(SCHEME_ALIASES)}), "
+                             f"got {self.scheme!r}")
+        object.__setattr__(self, "scheme", scheme)
+        _check_range("run.t_end", self.t_end, 0.0, 1e7, lo_open=True)
+        _check_range("run.output_every", self.output_every, 0.0, 1e7, lo_open=True)
+        _check_range("run.snapshot_every", self.snapshot_every, 0.0, 1e7, lo_open=True)
+        _check_range("run.step_factor", self.step_factor, 0.0, 10.0, lo_open=True)
+        _check_range("run.rtol", self.rtol, 1e-12, 0.1)
+        _check_range("run.atol", self.atol, 1e-14, 0.1)
+        _check_range("run.dt_max", self.dt_max, 0.0, 100.0, lo_open=True)
+        _check_range("run.checkpoint_every", self.checkpoint_every, 0.0, 1e6, lo_open=True)
+        _check_range("run.max_volume_change", self.max_volume_change, 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A whole run: rest shape, membrane, capillary number Ca = ηγ̇c/G, initial orientation, run."""
+    capsule: CapsuleShape = field(default_factory=CapsuleShape)
+    membrane: MembraneParams = field(default_factory=MembraneParams)
+    Ca: float = 0.12
+    initial: Initial = field(default_factory=Initial)
+    run: RunParams = field(default_factory=RunParams)
+
+    def __post_init__(self):
+        _check_range("membrane.Ca", self.Ca, *CA_RANGE)
+
+    def with_run(self, **kw):
+        """A copy with some [run] values changed."""
+        return replace(self, run=replace(self.run, **kw))
+
+
+# table → key → expected python type(s); defaults and ranges live in the dataclasses
+_NUM = (int, float)
+SCHEMA = {
+    "capsule": {"shape": str, "r_p": _NUM, "K": _NUM, "level": int},
+    "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM},
+    "initial": {"alpha": _NUM, "beta": _NUM, "alpha_deg": _NUM, "beta_deg": _NUM},
+    "run": {k: (str if k == "scheme" else _NUM) for k in RunParams.__dataclass_fields__},
+}
+
+
+def _check_types(raw, extra_tables):
+    for table, body in raw.items():
+        if table in extra_tables:
+            continue
+        if table not in SCHEMA:
+            raise ValueError(f"unknown table [{table}]; allowed: {sorted(SCHEMA) + sorted(extra_tables)}")
+        if not isinstance(body, dict):
+            raise ValueError(f"[{table}] must be a table")
+        for key, value in body.items():
+            if key not in SCHEMA[table]:
+                raise ValueError(f"unknown key {table}.{key}; allowed: {sorted(SCHEMA[table])}")
+            want = SCHEMA[table][key]
+            if isinstance(value, bool) or not isinstance(value, want):
+                raise ValueError(f"{table}.{key} has the wrong type ({type(value).__name__}: {value!r})")
+
+
+def _angle(tab, name):
+    if name in tab and f"{name}_deg" in tab:
+        raise ValueError(f"give initial.{name} (radians) or initial.{name}_deg (degrees), not both")
+    if f"{name}_deg" in tab:
+        return math.radians(tab[f"{name}_deg"])
+    return tab.get(name)
+
+
+def parse_config(raw: dict, extra_tables=()) -> RunConfig:
+    """Validate a raw TOML dictionary and build the RunConfig (ValueError names the bad key)."""
+    _check_types(raw, extra_tables)
+    cap = dict(raw.get("capsule", {}))
+    if cap.get("shape") == "sphere":
+        cap.setdefault("r_p", 1.0)
+    mem = dict(raw.get("membrane", {}))
+    Ca = mem.pop("Ca", RunConfig.Ca)
+    ini = raw.get("initial", {})
+    angles = {k: v for k in ("alpha", "beta") if (v := _angle(ini, k)) is not None}
+    return RunConfig(capsule=CapsuleShape(**{k: (float(v) if k in ("r_p", "K") else v) for k, v in cap.items()}),
+                     membrane=MembraneParams(**{k: (float(v) if k != "law" else v) for k, v in mem.items()}),
+                     Ca=float(Ca), initial=Initial(**{k: float(v) for k, v in angles.items()}),
+                     run=RunParams(**{k: (v if k == "scheme" else float(v)) for k, v in raw.get("run", {}).items()}))
+
+
+def apply_sets(raw: dict, sets=()) -> dict:
+    """Apply command-line overrides "table.key=value" (value parsed as TOML, else a string)."""
+    out = {t: dict(b) if isinstance(b, dict) else b for t, b in raw.items()}
+    for item in sets:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ValueError(f"--set expects table.key=value, got {item!r}")
+        lhs, rhs = item.split("=", 1)
+        table, key = lhs.strip().split(".", 1)
+        try:
+            value = tomllib.loads(f"v = {rhs.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = rhs.strip()
+        out.setdefault(table, {})[key] = value
+    return out
+
+
+def load_config(path, sets=(), extra_tables=()):
+    """Read a TOML file, apply overrides, validate. Returns (RunConfig, raw dict with overrides)."""
+    with open(path, "rb") as fh:
+        raw = tomllib.load(fh)
+    raw = apply_sets(raw, sets)
+    return parse_config(raw, extra_tables), raw
+
+
+def config_to_dict(cfg: RunConfig) -> dict:
+    """The resolved configuration as a TOML-ready dictionary (angles in radians)."""
+    d = asdict(cfg)
+    mem = d.pop("membrane")
+    mem["Ca"] = d.pop("Ca")
+    return {"capsule": d["capsule"], "membrane": mem, "initial": d["initial"], "run": d["run"]}
+
+
+def dumps_config(cfg: RunConfig) -> str:
+    """The resolved configuration as TOML text."""
+    import tomli_w
+    return tomli_w.dumps(config_to_dict(cfg))
+
+
+def loads_config(text: str) -> RunConfig:
+    """Parse TOML text (e.g. the resolved configuration stored in a trajectory file)."""
+    return parse_config(tomllib.loads(text))
