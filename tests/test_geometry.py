@@ -118,3 +118,18 @@ def test_initial_orientation(alpha, beta):
         np.testing.assert_allclose(x, m.x - 0.5 * (m.x[m.tips[0]] + m.x[m.tips[1]]), atol=1e-14)
     # the convex side: the marker sits on the +n side of the tip chord for a curved capsule
     assert np.dot(x[m.marker], n) > 0
+
+
+def test_second_moments_and_taylor_deformation_of_ellipsoid():
+    from bim_capsule.geometry.metrics import taylor_deformation, volume_second_moment
+    x, f = icosphere(4)
+    axes = np.array([1.3, 0.8, 0.6])
+    th = 0.4
+    R = np.array([[np.cos(th), -np.sin(th), 0], [np.sin(th), np.cos(th), 0], [0, 0, 1]])
+    y = (x * axes) @ R.T + [0.2, -0.1, 0.5]
+    m = volume_second_moment(y, f)
+    # ellipsoid: ∫ x² dV / V = a²/5
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(m) * 5), np.sort(axes ** 2), rtol=3e-3)
+    D, incl = taylor_deformation(y, f)
+    assert D == pytest.approx((1.3 - 0.8) / (1.3 + 0.8), rel=3e-3)
+    assert incl == pytest.approx(th, abs=2e-3)

@@ -85,3 +85,33 @@ def mesh_statistics(x, faces):
         "edge_min": float(le.min()), "edge_max": float(le.max()),
         "quality_min": float(q.min()), "quality_mean": float(q.mean()),
     }
+
+
+def volume_second_moment(x, faces):
+    """Second moment of the enclosed volume about its centroid, ∫(x − x_c)(x − x_c)ᵀ dV / V, (3, 3).
+
+    Sum over the tetrahedra (x_c, a, b, c) of ∫_tet y yᵀ dV = V_t/20 [Σ v vᵀ + (Σ v)(Σ v)ᵀ]
+    (vertices v relative to x_c, the apex contributing zero).
+    """
+    xc = volume_centroid(x, faces)
+    a, b, c = (x[faces[:, k]] - xc for k in range(3))
+    v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    s = a + b + c
+    m = (np.einsum("i,ij,ik->jk", v, a, a) + np.einsum("i,ij,ik->jk", v, b, b)
+         + np.einsum("i,ij,ik->jk", v, c, c) + np.einsum("i,ij,ik->jk", v, s, s)) / 20.0
+    return m / v.sum()
+
+
+def taylor_deformation(x, faces):
+    """Taylor deformation D = (L − B)/(L + B) in the shear (x–y) plane, and the inclination (rad).
+
+    L, B: the largest and smallest semi-axes in the x–y plane of the ellipsoid with the same
+    second moments of volume (semi-axis² = 5 × eigenvalue), as in references.md. The inclination
+    is the angle of the long axis from the flow direction x.
+    """
+    m = volume_second_moment(x, faces)[:2, :2]
+    w, vec = np.linalg.eigh(m)
+    L, B = np.sqrt(5.0 * w[1]), np.sqrt(5.0 * w[0])
+    angle = float(np.arctan2(vec[1, 1], vec[0, 1]))
+    angle = (angle + np.pi / 2) % np.pi - np.pi / 2
+    return float((L - B) / (L + B)), angle

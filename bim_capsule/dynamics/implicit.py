@@ -1,0 +1,148 @@
+"""Stiff integrator: the Rosenbrock-W method ROS34PW2 with adaptive steps (scheme = "implicit").
+
+ROS34PW2 (Rang & Angermann, BIT 45, 2005): 4 stages, order 3 with an embedded order-2 solution,
+L-stable, stiffly accurate, and a W-method: it keeps its order with any approximation W of the
+Jacobian. Each stage solves one linear system with the same matrix (I − γ h J):
+
+    (I − γ h J) k_i = u(x_n + h Σ_j a_ij k_j) + h J Σ_j g_ij k_j,   i = 1 … 4
+    x_{n+1} = x_n + h Σ b_i k_i,   error estimate  e = h Σ (b_i − b̂_i) k_i
+
+J ≈ ∇u∞ + D·∂F/∂x (dynamics/jacobian.py) is built at the start and rebuilt only when a step is
+rejected with an old Jacobian or after `jac_every` steps; the LU factors of I − γhJ are reused
+while h is unchanged (the controller keeps h when the proposed change is within −0 … +20 %).
+Cost per step: 4 velocity evaluations (the first is the previous step's last, reused) and 4 LU
+back-substitutions.
+"""
+import numpy as np
+import scipy.linalg as sla
+
+# ROS34PW2 coefficients (Rang & Angermann 2005), Hairer–Wanner form
+GAMMA = 4.3586652150845900e-01
+A = np.array([[0.0, 0.0, 0.0, 0.0],
+              [8.7173304301691801e-01, 0.0, 0.0, 0.0],
+              [8.4457060015369423e-01, -1.1299064236484185e-01, 0.0, 0.0],
+              [0.0, 0.0, 1.0, 0.0]])
+G = np.array([[0.0, 0.0, 0.0, 0.0],
+              [-8.7173304301691801e-01, 0.0, 0.0, 0.0],
+              [-9.0338057013044082e-01, 5.4180672388095326e-02, 0.0, 0.0],
+              [2.4212380706095346e-01, -1.2232505839045147e+00, 5.4526025533510214e-01, 0.0]])
+B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01])
+B_HAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
+ORDER_EMBEDDED = 2
+
+
+class RosenbrockW:
+    """Adaptive ROS34PW2 for dx/dt = velocity(x) with an approximate Jacobian.
+
+    velocity : (N, 3) → (N, 3);  jacobian : (N, 3) → dense (3N, 3N) ∂u/∂x (approximation)
+    rtol, atol : error tolerances (mixed, RMS norm);  dt0, dt_max : first and largest step (1/γ̇)
+    t_stop : the integrator never steps past t_stop;  jac_every : steps between Jacobian rebuilds
+    """
+    name = "implicit"
+
+    def __init__(self, velocity, jacobian, rtol=1e-4, atol=1e-6, dt0=1e-3, dt_max=0.5,
+                 t_stop=np.inf, jac_every=25):
+        self.velocity, self.jacobian = velocity, jacobian
+        self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
+        self.h = float(dt0)
+        self.jac_every = int(jac_every)
+        self.counters = {"steps": 0, "rejected": 0, "evaluations": 0, "jacobians": 0, "factorizations": 0}
+
+    # --- state -------------------------------------------------------------------------------
+    def start(self, t, x):
+        """Start at time t from positions x (N, 3)."""
+        self.t, self.x = float(t), np.array(x, dtype=float)
+        self.u = self._f(self.x)
+        self._new_jacobian()
+
+    def state(self):
+        """Everything needed to continue exactly (arrays)."""
+        s = {"t": self.t, "x": self.x, "u": self.u, "h": self.h, "J": self.J, "jac_age": self.jac_age}
+        s.update({f"count_{k}": v for k, v in self.counters.items()})
+        return s
+
+    def restore(self, s):
+        """Continue from a state() dictionary."""
+        self.t, self.h, self.jac_age = float(s["t"]), float(s["h"]), int(s["jac_age"])
+        self.x, self.u, self.J = np.array(s["x"]), np.array(s["u"]), np.array(s["J"])
+        self.counters = {k: int(s[f"count_{k}"]) for k in self.counters}
+        self._lu_h = None
+
+    def stats(self):
+        """Counters: steps, rejected steps, velocity evaluations, Jacobian builds, LU factorisations."""
+        return dict(self.counters, dt_last=self.h)
+
+    # --- internals ---------------------------------------------------------------------------
+    def _f(self, x):
+        self.counters["evaluations"] += 1
+        return self.velocity(x)
+
+    def _new_jacobian(self):
+        self.J = self.jacobian(self.x)
+        self.counters["jacobians"] += 1
+        self.jac_age = 0
+        self._lu_h = None
+
+    def _lu(self, h):
+        if self._lu_h != h:
+            n = self.J.shape[0]
+            W = -GAMMA * h * self.J
+            W[np.diag_indices(n)] += 1.0
+            self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+            self._lu_h = h
+            self.counters["factorizations"] += 1
+        return self._lu_factors
+
+    def _attempt(self, h):
+        shape = self.x.shape
+        y0 = self.x.ravel()
+        lu = self._lu(h)
+        k = []
+        for i in range(4):
+            if i == 0:
+                fi = self.u.ravel()
+            else:
+                yi = y0 + h * sum(A[i, j] * k[j] for j in range(i) if A[i, j])
+                fi = self._f(yi.reshape(shape)).ravel()
+            rhs = fi + h * (self.J @ sum(G[i, j] * k[j] for j in range(i))) if i else fi
+            k.append(sla.lu_solve(lu, rhs, check_finite=False))
+        y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
+        err = h * sum((B[i] - B_HAT[i]) * k[i] for i in range(4))
+        scale = self.atol + self.rtol * np.maximum(np.abs(y0), np.abs(y1))
+        e = float(np.sqrt(np.mean((err / scale) ** 2)))
+        return y1.reshape(shape), e
+
+    def step(self):
+        """Advance one accepted step; returns (t0, x0, u0, t1, x1, u1)."""
+        while True:
+            h = min(self.h, self.dt_max, self.t_stop - self.t)
+            x1, e = self._attempt(h)
+            ok = np.isfinite(e) and e <= 1.0
+            fac = 0.9 * (e if e > 0 else 1e-10) ** (-1.0 / (ORDER_EMBEDDED + 1)) if np.isfinite(e) else 0.2
+            if ok:
+                break
+            self.counters["rejected"] += 1
+            self.h = h * min(1.0, max(0.2, fac))
+            if self.jac_age > 0:
+                self._new_jacobian()
+        t0, x0, u0 = self.t, self.x, self.u
+        self.t = self.t + h if self.t + h < self.t_stop else self.t_stop
+        self.x, self.u = x1, self._f(x1)
+        self.counters["steps"] += 1
+        self.jac_age += 1
+        # keep h (and the LU factors) for modest proposed growth
+        if not 1.0 <= fac <= 1.2 or h < self.h:
+            self.h = h * min(4.0, max(0.2, fac))
+        if self.jac_age >= self.jac_every:
+            self._new_jacobian()
+        return t0, x0, u0, self.t, self.x, self.u
+
+
+def make_implicit_stepper(cfg, model):
+    """The RosenbrockW stepper of a RunConfig for a CapsuleModel, with the coloured FD Jacobian."""
+    from .jacobian import distance_coloring, velocity_jacobian
+    n = len(model.rest.x)
+    colors, support = distance_coloring(model.faces, n)
+    return RosenbrockW(model.velocity, lambda x: velocity_jacobian(model, x, colors, support),
+                       rtol=cfg.run.rtol, atol=cfg.run.atol, dt0=min(1e-2, cfg.run.dt_max),
+                       dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end)

@@ -1,0 +1,77 @@
+"""Trajectory file (HDF5) of a run: observables, snapshots, mesh, checkpoint.
+
+Layout of DIR/trajectory.h5 (all nondimensional: lengths c, time 1/γ̇, energy G c²):
+
+    t (T,)                  output times
+    p, n, com (T, 3)        end-to-end vector, body normal, volume centroid
+    volume, area (T,)       enclosed volume, membrane area
+    energy (T,)             membrane energy = energy_inplane + energy_bending
+    energy_inplane, energy_bending (T,)
+    edge_min, edge_max (T,) shortest / longest mesh edge
+    snapshots/t (S,), snapshots/x (S, N, 3)   node positions at the snapshot times
+    mesh/faces (M, 3), mesh/x_rest (N, 3), mesh/tips (2,) [left, right], mesh/marker ()
+    checkpoint/...          integrator state to resume from (see dynamics.simulation)
+    attrs: config (resolved TOML), version, git_revision, status, message
+
+The file is always written whole to a temporary file and renamed over the old one, so a run
+killed at any moment leaves the last complete file (and its checkpoint) intact.
+"""
+import os
+import tempfile
+
+import numpy as np
+
+SERIES = ("t", "p", "n", "com", "volume", "area", "energy", "energy_inplane", "energy_bending",
+          "edge_min", "edge_max")
+
+
+def write_trajectory(path, series: dict, snapshots: dict, mesh: dict, attrs: dict, checkpoint=None):
+    """Write the whole trajectory file atomically (temporary file in the same folder, then rename).
+
+    series: name → array (T, …) for the names in SERIES; snapshots: {"t": (S,), "x": (S, N, 3)};
+    mesh: {"faces", "x_rest", "tips", "marker"}; attrs: strings/numbers; checkpoint: name → array.
+    """
+    import h5py
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(suffix=".h5.tmp", dir=folder)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            for k in SERIES:
+                f.create_dataset(k, data=np.asarray(series[k], dtype=float))
+            g = f.create_group("snapshots")
+            g.create_dataset("t", data=np.asarray(snapshots["t"], dtype=float))
+            g.create_dataset("x", data=np.asarray(snapshots["x"], dtype=float), compression="gzip")
+            g = f.create_group("mesh")
+            for k, v in mesh.items():
+                g.create_dataset(k, data=np.asarray(v))
+            for k, v in attrs.items():
+                f.attrs[k] = v
+            if checkpoint is not None:
+                g = f.create_group("checkpoint")
+                for k, v in checkpoint.items():
+                    g.create_dataset(k, data=np.asarray(v))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_trajectory(path) -> dict:
+    """Read a trajectory file into a dictionary of numpy arrays (and attrs under "attrs").
+
+    Keys: the SERIES names, "snapshots_t", "snapshots_x", "faces", "x_rest", "tips", "marker",
+    "checkpoint" (dict, empty if none) and "attrs" (dict).
+    """
+    import h5py
+    with h5py.File(path, "r") as f:
+        out = {k: f[k][()] for k in SERIES}
+        out["snapshots_t"] = f["snapshots/t"][()]
+        out["snapshots_x"] = f["snapshots/x"][()]
+        for k in f["mesh"]:
+            out[k] = f["mesh"][k][()]
+        out["checkpoint"] = {k: f["checkpoint"][k][()] for k in f["checkpoint"]} if "checkpoint" in f else {}
+        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    return out

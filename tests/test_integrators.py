@@ -1,0 +1,73 @@
+"""Integrators on small ODEs: AB2 order 2, ROS34PW2 order 3 with exact and inexact Jacobians."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from bim_capsule.dynamics.implicit import RosenbrockW
+from bim_capsule.dynamics.integrators import AB2, hermite
+
+
+def f(x):
+    x1, x2 = x.ravel()
+    return np.array([[-x1 + x2 ** 2, -5 * x2 + np.sin(x1) + x1 * x2]])
+
+
+def jac(x):
+    x1, x2 = x.ravel()
+    return np.array([[-1, 2 * x2], [np.cos(x1) + x2, -5 + x1]])
+
+
+X0, T = np.array([[1.0, 0.5]]), 1.0
+REF = solve_ivp(lambda t, y: f(y[None])[0], (0, T), X0[0], rtol=1e-13, atol=1e-14, method="DOP853").y[:, -1]
+
+
+def _order(errs):
+    return np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+
+
+def test_ab2_is_second_order():
+    errs = []
+    for n in (40, 80, 160, 320):
+        s = AB2(f, T / n)
+        s.start(0.0, X0)
+        while s.n < n:
+            s.step()
+        assert s.t == pytest.approx(T, abs=1e-14)
+        errs.append(np.abs(s.x[0] - REF).max())
+    print("AB2 errors", errs, "orders", _order(errs))
+    assert np.all(np.abs(_order(errs)[1:] - 2.0) < 0.15)
+
+
+@pytest.mark.parametrize("name,J", [("exact", jac), ("zero", lambda x: np.zeros((2, 2))),
+                                    ("perturbed", lambda x: 1.3 * jac(x) + 0.2)])
+def test_ros34pw2_is_third_order_with_any_jacobian(name, J):
+    """The W-method property: order 3 whatever the Jacobian approximation."""
+    errs = []
+    for n in (10, 20, 40, 80):
+        s = RosenbrockW(f, J, jac_every=1)
+        s.start(0.0, X0)
+        for _ in range(n):
+            s.J, s._lu_h = J(s.x), None
+            x1, _ = s._attempt(T / n)
+            s.x, s.u = x1, f(x1)
+        errs.append(np.abs(s.x[0] - REF).max())
+    print(f"ROS34PW2 ({name} J) errors", errs, "orders", _order(errs))
+    assert np.all(np.abs(_order(errs) - 3.0) < 0.25)
+
+
+def test_adaptive_rosenbrock_meets_tolerance_on_stiff_problem():
+    # stiff linear system: eigenvalues −1 and −1e4; explicit AB2 would need h < 1e-4
+    L = np.array([[-1.0, 0.0], [0.0, -1e4]])
+    g = lambda x: (L @ x.ravel() + np.array([0.0, 1e4]))[None]   # noqa: E731  (x2 → 1 quickly)
+    s = RosenbrockW(g, lambda x: L, rtol=1e-6, atol=1e-9, dt0=1e-4, dt_max=1.0, t_stop=5.0)
+    s.start(0.0, np.array([[1.0, 0.0]]))
+    while s.t < 5.0:
+        s.step()
+    np.testing.assert_allclose(s.x[0], [np.exp(-5.0), 1.0], rtol=1e-4)
+    assert s.counters["steps"] < 1000 and s.t == 5.0   # explicit stability needs > 25 000
+
+
+def test_hermite_is_exact_for_cubics():
+    p = lambda t: 1 + 2 * t - t ** 2 + 0.5 * t ** 3   # noqa: E731
+    dp = lambda t: 2 - 2 * t + 1.5 * t ** 2           # noqa: E731
+    assert hermite(0.3, p(0.3), dp(0.3), 1.1, p(1.1), dp(1.1), 0.77) == pytest.approx(p(0.77), rel=1e-14)

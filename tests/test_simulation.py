@@ -1,0 +1,107 @@
+"""The run loop: outputs, checkpoint/resume equality, instability stop, CLI."""
+import math
+
+import numpy as np
+import pytest
+
+from bim_capsule.dynamics.model import CapsuleModel
+from bim_capsule.dynamics.simulation import RunUnstable, simulate
+from bim_capsule.io.config import parse_config
+from bim_capsule.io.trajectory import SERIES, read_trajectory
+from comparisons.cli import main as capsule
+
+
+def small_config(**run):
+    raw = {"capsule": {"shape": "prolate", "r_p": 2.0, "level": 1},
+           "membrane": {"Ca": 0.1, "law": "skalak"},
+           "initial": {"alpha": 0.2, "beta": 1.0},
+           "run": {"t_end": 0.04, "output_every": 0.005, "snapshot_every": 0.02, **run}}
+    return parse_config(raw)
+
+
+class _Killed(Exception):
+    pass
+
+
+class KilledModel(CapsuleModel):
+    """A model whose velocity raises after a number of calls: a run killed mid-way."""
+    calls_left = 0
+
+    def velocity(self, x):
+        KilledModel.calls_left -= 1
+        if KilledModel.calls_left < 0:
+            raise _Killed()
+        return super().velocity(x)
+
+
+def _assert_same(a, b, rtol=0.0):
+    for k in SERIES:
+        np.testing.assert_allclose(a[k], b[k], rtol=rtol, atol=0, err_msg=k)
+    np.testing.assert_allclose(a["snapshots_x"], b["snapshots_x"], rtol=rtol, atol=0)
+
+
+def test_outputs_on_grid_and_initial_orientation(tmp_path):
+    cfg = small_config()
+    traj = simulate(cfg, out_dir=tmp_path)
+    np.testing.assert_allclose(traj["t"], np.arange(9) * 0.005, atol=1e-12)
+    np.testing.assert_allclose(traj["snapshots_t"], [0.0, 0.02, 0.04], atol=1e-12)
+    a, b = 0.2, 1.0
+    np.testing.assert_allclose(traj["p"][0], [math.cos(a), 0, math.sin(a)], atol=1e-12)
+    n_prime = np.array([-math.sin(a), 0, math.cos(a)])
+    np.testing.assert_allclose(traj["n"][0], math.cos(b) * n_prime + math.sin(b) * np.array([0, 1, 0]), atol=1e-12)
+    disk = read_trajectory(tmp_path / "trajectory.h5")
+    _assert_same(traj, disk)
+    assert disk["attrs"]["status"] == "completed" and "version" in disk["attrs"]
+    assert "git_revision" in disk["attrs"] and "[capsule]" in disk["attrs"]["config"]
+    assert (tmp_path / "config.toml").read_text() == disk["attrs"]["config"]
+    assert disk["snapshots_x"].shape == (3, 42, 3) and disk["faces"].shape == (80, 3)
+
+
+@pytest.mark.parametrize("scheme", ["ab2", "implicit"])
+def test_killed_run_resumes_to_the_same_trajectory(tmp_path, scheme):
+    cfg = small_config(checkpoint_every=1e-9, scheme=scheme)   # checkpoint after every step
+    full = simulate(cfg)
+    model = KilledModel.from_config(cfg)
+    KilledModel.calls_left = 40
+    with pytest.raises(_Killed):
+        simulate(cfg, out_dir=tmp_path, model=model)
+    partial = read_trajectory(tmp_path / "trajectory.h5")
+    assert partial["attrs"]["status"] == "running" and 0 < len(partial["t"]) < len(full["t"])
+    resumed = simulate(cfg, out_dir=tmp_path, resume=True)
+    _assert_same(resumed, full)
+
+
+def test_longer_t_end_continues_exactly(tmp_path):
+    cfg = small_config()
+    full = simulate(cfg)
+    simulate(cfg.with_run(t_end=0.0225), out_dir=tmp_path)
+    resumed = simulate(cfg, out_dir=tmp_path, resume=True)
+    _assert_same(resumed, full)
+
+
+def test_resume_rejects_a_different_configuration(tmp_path):
+    cfg = small_config()
+    simulate(cfg.with_run(t_end=0.01), out_dir=tmp_path)
+    with pytest.raises(ValueError, match="run.step_factor"):
+        simulate(cfg.with_run(step_factor=0.01), out_dir=tmp_path, resume=True)
+
+
+def test_unstable_run_stops_and_keeps_its_data(tmp_path):
+    cfg = small_config(step_factor=8.0, t_end=1.0, output_every=0.002)
+    with pytest.raises(RunUnstable, match="unstable at") as info:
+        simulate(cfg, out_dir=tmp_path)
+    disk = read_trajectory(tmp_path / "trajectory.h5")
+    assert disk["attrs"]["status"] == "unstable" and "unstable" in disk["attrs"]["message"]
+    assert len(disk["t"]) >= 2 and np.isfinite(disk["p"]).all()
+    assert len(info.value.trajectory["t"]) == len(disk["t"])
+
+
+def test_cli_run_and_bad_config(tmp_path, capsys):
+    cfgfile = tmp_path / "c.toml"
+    cfgfile.write_text('[capsule]\nshape = "prolate"\nr_p = 2.0\nlevel = 1\n[membrane]\nCa = 0.1\n'
+                       '[run]\nt_end = 0.01\noutput_every = 0.005\n')
+    assert capsule(["run", str(cfgfile), "--out", str(tmp_path / "o"), "--set", "membrane.kappa_b=0.01"]) == 0
+    traj = read_trajectory(tmp_path / "o" / "trajectory.h5")
+    assert "kappa_b = 0.01" in traj["attrs"]["config"] and len(traj["t"]) == 3
+    assert capsule(["run", str(cfgfile), "--out", str(tmp_path / "o2"), "--set", "membrane.Ca=50"]) == 2
+    assert "membrane.Ca must be in" in capsys.readouterr().err
