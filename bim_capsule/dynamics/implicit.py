@@ -8,8 +8,12 @@ Jacobian. Each stage solves one linear system with the same matrix (I − γ h J
     x_{n+1} = x_n + h Σ b_i k_i,   error estimate  e = h Σ (b_i − b̂_i) k_i
 
 J ≈ ∇u∞ + D·∂F/∂x (dynamics/jacobian.py) is built at the start and rebuilt only when a step is
-rejected with an old Jacobian or after `jac_every` steps; the LU factors of I − γhJ are reused
-while h is unchanged (the controller keeps h when the proposed change is within −0 … +20 %).
+rejected with an old Jacobian or after `jac_every` steps. In between, the capsule turns (it
+tumbles in shear), and the stiff membrane modes turn with it: the old Jacobian is used in the
+body's current orientation, J ≈ P J_old Pᵀ with P = blockdiag(R) and R the best-fit rotation
+(Kabsch) from the positions where J_old was built to the current ones. Since P is orthogonal,
+(I − γhPJ_oldPᵀ)⁻¹ = P (I − γhJ_old)⁻¹ Pᵀ: the LU factors are reused while h is unchanged (the
+controller keeps h when the proposed change is within −0 … +20 %).
 Cost per step: 4 velocity evaluations (the first is the previous step's last, reused) and 4 LU
 back-substitutions.
 """
@@ -57,7 +61,8 @@ class RosenbrockW:
 
     def state(self):
         """Everything needed to continue exactly (arrays)."""
-        s = {"t": self.t, "x": self.x, "u": self.u, "h": self.h, "J": self.J, "jac_age": self.jac_age}
+        s = {"t": self.t, "x": self.x, "u": self.u, "h": self.h, "J": self.J, "xJ": self.xJ,
+             "jac_age": self.jac_age}
         s.update({f"count_{k}": v for k, v in self.counters.items()})
         return s
 
@@ -65,6 +70,7 @@ class RosenbrockW:
         """Continue from a state() dictionary."""
         self.t, self.h, self.jac_age = float(s["t"]), float(s["h"]), int(s["jac_age"])
         self.x, self.u, self.J = np.array(s["x"]), np.array(s["u"]), np.array(s["J"])
+        self.xJ = np.array(s["xJ"])
         self.counters = {k: int(s[f"count_{k}"]) for k in self.counters}
         self._lu_h = None
 
@@ -79,6 +85,7 @@ class RosenbrockW:
 
     def _new_jacobian(self):
         self.J = self.jacobian(self.x)
+        self.xJ = self.x.copy()
         self.counters["jacobians"] += 1
         self.jac_age = 0
         self._lu_h = None
@@ -97,6 +104,9 @@ class RosenbrockW:
         shape = self.x.shape
         y0 = self.x.ravel()
         lu = self._lu(h)
+        R = best_rotation(self.xJ, self.x)
+        to_body = lambda v: (v.reshape(shape) @ R).ravel()      # Pᵀ v   # noqa: E731
+        to_lab = lambda v: (v.reshape(shape) @ R.T).ravel()     # P v    # noqa: E731
         k = []
         for i in range(4):
             if i == 0:
@@ -104,8 +114,8 @@ class RosenbrockW:
             else:
                 yi = y0 + h * sum(A[i, j] * k[j] for j in range(i) if A[i, j])
                 fi = self._f(yi.reshape(shape)).ravel()
-            rhs = fi + h * (self.J @ sum(G[i, j] * k[j] for j in range(i))) if i else fi
-            k.append(sla.lu_solve(lu, rhs, check_finite=False))
+            rhs = fi + h * to_lab(self.J @ to_body(sum(G[i, j] * k[j] for j in range(i)))) if i else fi
+            k.append(to_lab(sla.lu_solve(lu, to_body(rhs), check_finite=False)))
         y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
         err = h * sum((B[i] - B_HAT[i]) * k[i] for i in range(4))
         scale = self.atol + self.rtol * np.maximum(np.abs(y0), np.abs(y1))
@@ -136,6 +146,14 @@ class RosenbrockW:
         if self.jac_age >= self.jac_every:
             self._new_jacobian()
         return t0, x0, u0, self.t, self.x, self.u
+
+
+def best_rotation(a, b):
+    """Rotation R (3×3) minimising Σ|R(a_i − ā) − (b_i − b̄)|² (Kabsch), for point sets a, b (N, 3)."""
+    H = (a - a.mean(axis=0)).T @ (b - b.mean(axis=0))
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    return Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
 
 
 def make_implicit_stepper(cfg, model):

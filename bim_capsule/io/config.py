@@ -98,7 +98,8 @@ class RunConfig:
 _NUM = (int, float)
 SCHEMA = {
     "capsule": {"shape": str, "r_p": _NUM, "K": _NUM, "level": int},
-    "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM},
+    "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM, "bending_tangential": bool,
+                 "balance_bending": bool},
     "initial": {"alpha": _NUM, "beta": _NUM, "alpha_deg": _NUM, "beta_deg": _NUM},
     "run": {k: (str if k == "scheme" else _NUM) for k in RunParams.__dataclass_fields__},
 }
@@ -116,7 +117,7 @@ def _check_types(raw, extra_tables):
             if key not in SCHEMA[table]:
                 raise ValueError(f"unknown key {table}.{key}; allowed: {sorted(SCHEMA[table])}")
             want = SCHEMA[table][key]
-            if isinstance(value, bool) or not isinstance(value, want):
+            if (isinstance(value, bool) and want is not bool) or not isinstance(value, want):
                 raise ValueError(f"{table}.{key} has the wrong type ({type(value).__name__}: {value!r})")
 
 
@@ -139,7 +140,8 @@ def parse_config(raw: dict, extra_tables=()) -> RunConfig:
     ini = raw.get("initial", {})
     angles = {k: v for k in ("alpha", "beta") if (v := _angle(ini, k)) is not None}
     return RunConfig(capsule=CapsuleShape(**{k: (float(v) if k in ("r_p", "K") else v) for k, v in cap.items()}),
-                     membrane=MembraneParams(**{k: (float(v) if k != "law" else v) for k, v in mem.items()}),
+                     membrane=MembraneParams(**{k: (float(v) if isinstance(v, _NUM) and not isinstance(v, bool)
+                                                  else v) for k, v in mem.items()}),
                      Ca=float(Ca), initial=Initial(**{k: float(v) for k, v in angles.items()}),
                      run=RunParams(**{k: (v if k == "scheme" else float(v)) for k, v in raw.get("run", {}).items()}))
 
