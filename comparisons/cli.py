@@ -12,7 +12,8 @@ import sys
 from bim_capsule import __version__
 
 # modules that define register(subparsers); a missing one (not yet written) is skipped
-_COMMAND_MODULES = ("bim_capsule.cli", "fem_capsule.cli", "comparisons.analysis_cli")
+_COMMAND_MODULES = ("bim_capsule.cli", "fem_capsule.cli", "comparisons.analysis_cli",
+                    "comparisons.validate_cli", "comparisons.study_cli")
 
 
 def build_parser():
