@@ -60,9 +60,11 @@ def test_outputs_on_grid_and_initial_orientation(tmp_path):
 @pytest.mark.parametrize("scheme", ["ab2", "implicit"])
 def test_killed_run_resumes_to_the_same_trajectory(tmp_path, scheme):
     cfg = small_config(checkpoint_every=1e-9, scheme=scheme)   # checkpoint after every step
-    full = simulate(cfg)
+    KilledModel.calls_left = 10 ** 9
+    full = simulate(cfg, model=KilledModel.from_config(cfg))
+    calls = 10 ** 9 - KilledModel.calls_left
     model = KilledModel.from_config(cfg)
-    KilledModel.calls_left = 40
+    KilledModel.calls_left = calls // 2          # killed half-way
     with pytest.raises(_Killed):
         simulate(cfg, out_dir=tmp_path, model=model)
     partial = read_trajectory(tmp_path / "trajectory.h5")
@@ -105,3 +107,25 @@ def test_cli_run_and_bad_config(tmp_path, capsys):
     assert "kappa_b = 0.01" in traj["attrs"]["config"] and len(traj["t"]) == 3
     assert capsule(["run", str(cfgfile), "--out", str(tmp_path / "o2"), "--set", "membrane.Ca=50"]) == 2
     assert "membrane.Ca must be in" in capsys.readouterr().err
+
+
+def test_volume_correction_holds_the_volume():
+    from bim_capsule.dynamics.model import hold_volume, volume_gradient
+    from bim_capsule.geometry import enclosed_volume
+    cfg = small_config()
+    model = CapsuleModel.from_config(cfg)
+    x = model.rest.x * [1.01, 1.0, 0.99]
+    # ∇V against a finite difference of the enclosed volume
+    g = volume_gradient(x, model.faces)
+    xp = x.copy()
+    xp[7, 1] += 1e-7
+    assert g[7, 1] == pytest.approx((enclosed_volume(xp, model.faces) - enclosed_volume(x, model.faces)) / 1e-7, rel=1e-5)
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(x.shape)
+    v0 = enclosed_volume(model.rest.x, model.faces)
+    uc = hold_volume(x, model.faces, u, v0, tau=0.5)
+    dvdt = np.einsum("ij,ij->", g, uc)
+    assert dvdt == pytest.approx(-(enclosed_volume(x, model.faces) - v0) / 0.5, rel=1e-10)
+    # the correction is along ∇V only
+    d = uc - u
+    np.testing.assert_allclose(np.cross(d.ravel()[:3], g.ravel()[:3]), 0, atol=1e-12)

@@ -13,7 +13,8 @@ tumbles in shear), and the stiff membrane modes turn with it: the old Jacobian i
 body's current orientation, J ≈ P J_old Pᵀ with P = blockdiag(R) and R the best-fit rotation
 (Kabsch) from the positions where J_old was built to the current ones. Since P is orthogonal,
 (I − γhPJ_oldPᵀ)⁻¹ = P (I − γhJ_old)⁻¹ Pᵀ: the LU factors are reused while h is unchanged (the
-controller keeps h when the proposed change is within −0 … +20 %).
+controller keeps h when the proposed change is within −10 … +100 %: a new LU costs about as
+much as a step).
 Cost per step: 4 velocity evaluations (the first is the previous step's last, reused) and 4 LU
 back-substitutions.
 """
@@ -45,11 +46,13 @@ class RosenbrockW:
     name = "implicit"
 
     def __init__(self, velocity, jacobian, rtol=1e-4, atol=1e-6, dt0=1e-3, dt_max=0.5,
-                 t_stop=np.inf, jac_every=25):
+                 t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0)):
         self.velocity, self.jacobian = velocity, jacobian
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
         self.jac_every = int(jac_every)
+        self.filter_error = bool(filter_error)
+        self.keep_h = keep_h
         self.counters = {"steps": 0, "rejected": 0, "evaluations": 0, "jacobians": 0, "factorizations": 0}
 
     # --- state -------------------------------------------------------------------------------
@@ -104,7 +107,8 @@ class RosenbrockW:
         shape = self.x.shape
         y0 = self.x.ravel()
         lu = self._lu(h)
-        R = best_rotation(self.xJ, self.x)
+        # co-rotate the Jacobian with the body (node positions only; identity for other states)
+        R = best_rotation(self.xJ, self.x) if shape[-1] == 3 and shape[0] > 2 else np.eye(shape[-1])
         to_body = lambda v: (v.reshape(shape) @ R).ravel()      # Pᵀ v   # noqa: E731
         to_lab = lambda v: (v.reshape(shape) @ R.T).ravel()     # P v    # noqa: E731
         k = []
@@ -118,6 +122,9 @@ class RosenbrockW:
             k.append(to_lab(sla.lu_solve(lu, to_body(rhs), check_finite=False)))
         y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
         err = h * sum((B[i] - B_HAT[i]) * k[i] for i in range(4))
+        if self.filter_error:
+            # damp the stiff components of the estimate, (I − γhJ)⁻¹ e (as RADAU5 does)
+            err = to_lab(sla.lu_solve(lu, to_body(err), check_finite=False))
         scale = self.atol + self.rtol * np.maximum(np.abs(y0), np.abs(y1))
         e = float(np.sqrt(np.mean((err / scale) ** 2)))
         return y1.reshape(shape), e
@@ -141,7 +148,7 @@ class RosenbrockW:
         self.counters["steps"] += 1
         self.jac_age += 1
         # keep h (and the LU factors) for modest proposed growth
-        if not 1.0 <= fac <= 1.2 or h < self.h:
+        if not self.keep_h[0] <= fac <= self.keep_h[1] or h < self.h:
             self.h = h * min(4.0, max(0.2, fac))
         if self.jac_age >= self.jac_every:
             self._new_jacobian()

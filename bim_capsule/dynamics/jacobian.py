@@ -41,37 +41,79 @@ def distance_coloring(faces, n_nodes, distance=4):
 
 
 def force_jacobian(force, x, colors, support, eps=1e-7):
-    """Sparse ∂F/∂x (3N × 3N, CSR) of a nodal force function F(x) by coloured forward differences.
+    """Sparse ∂F/∂x (3N × 3N, CSR) of local nodal force functions by coloured forward differences.
 
-    force: callable (N, 3) → (N, 3); x: (N, 3) positions (units c); eps: difference step (units c).
+    force: callable (N, 3) → (N, 3), or → a tuple of (N, 3) arrays (then a tuple of matrices is
+    returned); F_i must depend only on the nodes of `support`'s column i. x: (N, 3) positions
+    (units c); eps: difference step (units c).
     """
     n = len(x)
     f0 = force(x)
-    rows, cols, vals = [], [], []
+    single = not isinstance(f0, tuple)
+    f0 = (f0,) if single else f0
     sup = support.tocsc()
+    # the (row, column) pattern: for perturbed node j and direction d, rows 3i..3i+2, i ∈ sup(j)
+    rows, cols, gather = [], [], []
     for c in range(int(colors.max()) + 1):
         nodes = np.flatnonzero(colors == c)
         for d in range(3):
-            xp = x.copy()
-            xp[nodes, d] += eps
-            df = (force(xp) - f0) / eps
-            # each row node i belongs to exactly one perturbed node j of this colour
             for j in nodes:
                 ii = sup.indices[sup.indptr[j]:sup.indptr[j + 1]]
                 rows.append((3 * ii[:, None] + np.arange(3)).ravel())
                 cols.append(np.full(3 * len(ii), 3 * j + d))
-                vals.append(df[ii].ravel())
-    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                         shape=(3 * n, 3 * n))
+            gather.append((nodes, d, np.concatenate([sup.indices[sup.indptr[j]:sup.indptr[j + 1]]
+                                                     for j in nodes])))
+    vals = [[] for _ in f0]
+    for nodes, d, ii in gather:
+        xp = x.copy()
+        xp[nodes, d] += eps
+        fp = force(xp)
+        fp = (fp,) if single else fp
+        # each row node i belongs to exactly one perturbed node j of this colour
+        for v, a, b in zip(vals, fp, f0):
+            v.append(((a[ii] - b[ii]) / eps).ravel())
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    mats = tuple(sp.csr_matrix((np.concatenate(v), (rows, cols)), shape=(3 * n, 3 * n)) for v in vals)
+    return mats[0] if single else mats
+
+
+def rigid_mode_projector(x, w):
+    """Factors (U (3N × 6), V (6 × 3N)) of the balance map Π F = U V F.
+
+    Π F_i = w_i (a + b × r_i), a = Σ F / Σ w, b = Jm⁻¹ Σ r × F, r = x − x_c (x_c the w-weighted
+    centroid, Jm = Σ w (|r|² I − r rᵀ)): the rigid-body traction that the membrane's bending
+    balance (bending.remove_rigid_modes) subtracts; F − ΠF has zero net force and torque.
+    """
+    n = len(x)
+    xc = (w[:, None] * x).sum(0) / w.sum()
+    r = x - xc
+    Jm = np.einsum("i,ij,ik->jk", w, r, r)
+    Jm = np.trace(Jm) * np.eye(3) - Jm
+    cross = np.zeros((n, 3, 3))                     # [r_i]×, so that [r]× v = r × v
+    cross[:, 0, 1], cross[:, 0, 2] = -r[:, 2], r[:, 1]
+    cross[:, 1, 0], cross[:, 1, 2] = r[:, 2], -r[:, 0]
+    cross[:, 2, 0], cross[:, 2, 1] = -r[:, 1], r[:, 0]
+    U = np.zeros((n, 3, 6))
+    U[:, :, :3] = w[:, None, None] * np.eye(3)
+    U[:, :, 3:] = -w[:, None, None] * cross          # w_i b × r_i = −w_i [r_i]× b
+    V = np.zeros((6, n, 3))
+    V[:3] = np.eye(3)[:, None, :] / w.sum()
+    V[3:] = np.einsum("ab,nbc->anc", np.linalg.inv(Jm), cross)
+    return U.reshape(3 * n, 6), V.reshape(6, 3 * n)
 
 
 def velocity_jacobian(model, x, colors, support):
     """Dense approximate Jacobian J = ∇u∞ ⊗ I + D(x)·∂F/∂x (3N × 3N) of model.velocity at x."""
     from .model import SHEAR_GRADIENT
     n = len(x)
-    K = force_jacobian(model.membrane.forces, x, colors, support)
+    mem = model.membrane
+    K_in, K_b = force_jacobian(mem.local_force_parts, x, colors, support)
     D = model.disturbance_matrix(x)
-    J = (K.T @ D.T).T if K.nnz < 0.05 * K.shape[0] ** 2 else D @ K.toarray()
+    J = D @ (K_in + K_b).toarray()
+    if mem.balance_bending and mem.params.kappa_b > 0:
+        from ..membrane.bending import mixed_voronoi_areas
+        U, V = rigid_mode_projector(x, mixed_voronoi_areas(x, model.faces))
+        J -= (D @ U) @ (K_b.T @ V.T).T                # D (I − Π) K_b, Π = U V
     J = np.ascontiguousarray(J)
     idx = np.arange(n)
     for a in range(3):

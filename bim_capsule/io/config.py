@@ -48,6 +48,7 @@ class RunParams:
     dt_max           : largest step of the implicit integrator
     checkpoint_every : wall-clock seconds between checkpoints
     max_volume_change: relative volume change that stops the run as unstable
+    volume_correction: hold the enclosed volume at its rest value (dynamics/model.py), default on
     """
     t_end: float = 10.0
     scheme: str = "ab2"
@@ -59,6 +60,7 @@ class RunParams:
     dt_max: float = 0.5
     checkpoint_every: float = 60.0
     max_volume_change: float = 0.05
+    volume_correction: bool = True
 
     def __post_init__(self):
         scheme = SCHEME_ALIASES.get(self.scheme, self.scheme)
@@ -101,7 +103,8 @@ SCHEMA = {
     "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM, "bending_tangential": bool,
                  "balance_bending": bool},
     "initial": {"alpha": _NUM, "beta": _NUM, "alpha_deg": _NUM, "beta_deg": _NUM},
-    "run": {k: (str if k == "scheme" else _NUM) for k in RunParams.__dataclass_fields__},
+    "run": {k: (str if k == "scheme" else bool if k == "volume_correction" else _NUM)
+            for k in RunParams.__dataclass_fields__},
 }
 
 
@@ -143,7 +146,8 @@ def parse_config(raw: dict, extra_tables=()) -> RunConfig:
                      membrane=MembraneParams(**{k: (float(v) if isinstance(v, _NUM) and not isinstance(v, bool)
                                                   else v) for k, v in mem.items()}),
                      Ca=float(Ca), initial=Initial(**{k: float(v) for k, v in angles.items()}),
-                     run=RunParams(**{k: (v if k == "scheme" else float(v)) for k, v in raw.get("run", {}).items()}))
+                     run=RunParams(**{k: (v if isinstance(v, (str, bool)) else float(v))
+                                    for k, v in raw.get("run", {}).items()}))
 
 
 def apply_sets(raw: dict, sets=()) -> dict:

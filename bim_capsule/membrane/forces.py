@@ -124,6 +124,19 @@ class Membrane:
         """Bending nodal force on the fluid f_b A_M n (N, 3), units G c."""
         return self._call(x, False, True)
 
+    def local_force_parts(self, x):
+        """(in-plane force, bending force before the rigid-mode balance), each (N, 3), units G c.
+
+        Both depend only on nodes within two edges of each node (the stencil that Jacobians by
+        coloured finite differences rely on); forces(x) = inplane + balanced(bending).
+        """
+        x = self._pos(x)
+        f_in = self._call(x, True, False)
+        f_b = _kernels.membrane_forces_kernel(x, self.faces, self.ref.dm_inv, self.ref.area0,
+                                              self._law_id, self._C, self.H0, self._kappa_b,
+                                              False, True, False, self.bending_tangential)
+        return f_in, f_b
+
     def energy(self, x):
         """(E_inplane, E_bending), units G c²."""
         x = self._pos(x)

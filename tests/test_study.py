@@ -1,0 +1,343 @@
+"""Studies (comparisons.study, `capsule study`): schema, case expansion, parallel runs (local
+processes and a Dask LocalCluster), resume / skip / extend, analysis metadata, reports.
+
+The runs are tiny (level 1, r_p = 2, γ̇t ≤ 0.15) so that the file takes well under a minute.
+"""
+import json
+import math
+import os
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+from comparisons import study as S
+from comparisons.cli import main as capsule
+
+STUDIES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies")
+
+TINY = """
+[study]
+name = "tiny"
+title = "Tiny test study"
+description = "Two level-1 capsules for a fraction of a time unit."
+reproduces = "nothing (a test)"
+
+[base.capsule]
+shape = "prolate"
+r_p = 2.0
+level = 1
+
+[base.membrane]
+Ca = 0.1
+
+[base.initial]
+alpha_deg = 10.0
+beta_deg = 90.0
+
+[base.run]
+scheme = "implicit"
+t_end = 0.1
+output_every = 0.005
+snapshot_every = 0.05
+
+[analysis]
+window_start = 0.02
+blocks = 2
+{analysis_extra}
+
+[report]
+figures = ["sphere"]
+map = ["membrane.Ca", "capsule.r_p"]
+reference = "slow"
+
+[[cases]]
+name = "slow"
+label = "Ca = 0.1"
+
+[[cases]]
+name = "soft"
+label = "Ca = 0.2, tilted"
+set = {{ "membrane.Ca" = 0.2, "initial.alpha" = 0.3, "membrane.C" = 2.0 }}
+"""
+
+
+def write_study(folder, text=None, name="tiny", analysis_extra=""):
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.toml"
+    path.write_text(text if text is not None else TINY.format(analysis_extra=analysis_extra))
+    return str(path)
+
+
+def quiet(msg):
+    pass
+
+
+# ------------------------------------------------------------------ schema and expansion
+
+def _raw(**changes):
+    import tomllib
+    raw = tomllib.loads(TINY.format(analysis_extra=""))
+    for path, value in changes.items():
+        *tables, key = path.split("/")
+        d = raw
+        for t in tables:
+            d = d[int(t)] if isinstance(d, list) else d.setdefault(t, {})
+        if value is KeyError:
+            del d[key]
+        else:
+            d[key] = value
+    return raw
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"extra": {}}, "unknown key extra"),
+    ({"study/name": KeyError}, "[study].name is required"),
+    ({"study/name": "other"}, "must equal the file's name 'tiny'"),
+    ({"study/name": "list"}, "reserved"),
+    ({"analysis/binz": 3}, "unknown key binz"),
+    ({"analysis/bins": 2}, "[analysis].bins must be an integer in [4, 10000]"),
+    ({"analysis/window": [0.0, 0.1]}, "at most one of window, window_start"),
+    ({"analysis/extend_by": 1.0}, "extend_by needs t_max"),
+    ({"report/figures": ["sphere", "nope"]}, "[report].figures: unknown ['nope']"),
+    ({"report/reference": "nosuch"}, "[report].reference 'nosuch' is not a case"),
+    ({"cases/1/set": {"membrane.Cx": 1.0}}, "unknown key membrane.Cx"),
+    ({"cases/1/set": {"capsule.r_p": 0.5}}, "capsule.r_p must be in"),
+    ({"cases/1/set": {"fluid.mu": 1.0}}, "unknown table 'fluid'"),
+    ({"cases/1/name": "slow"}, "case name 'slow' repeats"),
+    ({"cases/1/name": "bad name"}, "a name is letters"),
+    ({"base/run/t_end": -1.0}, "run.t_end must be in"),
+    ({"base/capsule/K": 0.3}, "capsule.K must be 0 for shape 'prolate'"),
+])
+def test_schema_errors_name_the_key(changes, message):
+    with pytest.raises(S.StudyError) as e:
+        S.parse_study(_raw(**changes), "tiny.toml", name_hint="tiny")
+    assert message in str(e.value)
+
+
+def test_bad_toml_and_unknown_study(tmp_path):
+    path = write_study(tmp_path, text="[study\nname=")
+    with pytest.raises(S.StudyError, match="not valid TOML"):
+        S.load_study(path)
+    with pytest.raises(S.StudyError, match="unknown study 'nosuch'.*known: tiny"):
+        S.load_study("nosuch", str(tmp_path))
+
+
+def test_grid_expansion_and_overrides():
+    grid = {"name": "Ca{membrane.Ca}-K{capsule.K}", "axes": {"membrane.Ca": [0.03, 0.12],
+                                                            "capsule.K": [0.12, 0.24, 0.36]}}
+    cases = S.expand_grid(grid, "grids[0]")
+    assert [c[0] for c in cases] == ["Ca0.03-K0.12", "Ca0.03-K0.24", "Ca0.03-K0.36",
+                                     "Ca0.12-K0.12", "Ca0.12-K0.24", "Ca0.12-K0.36"]
+    assert cases[4][2] == {"membrane.Ca": 0.12, "capsule.K": 0.24}
+    with pytest.raises(S.StudyError, match=r"\{capsule.r_p\} is neither"):
+        S.expand_grid({"name": "x{capsule.r_p}", "axes": {"membrane.Ca": [0.1]}}, "grids[0]")
+    with pytest.raises(S.StudyError, match="repeats a value"):
+        S.expand_grid({"name": "x{membrane.Ca}", "axes": {"membrane.Ca": [0.1, 0.1]}}, "grids[0]")
+    # an angle set in degrees replaces the one in radians (and vice versa)
+    raw = S.set_override({"initial": {"alpha": 0.5}}, "initial.alpha_deg", 30.0)
+    assert raw == {"initial": {"alpha_deg": 30.0}}
+    assert S.parse_sets(["run.t_end=5", "membrane.law=neo-hookean"]) == \
+        {"run.t_end": 5, "membrane.law": "neo-hookean"}
+    with pytest.raises(S.StudyError, match="table.key=value"):
+        S.parse_sets(["t_end"])
+
+
+def test_the_repository_studies_are_valid_and_complete():
+    ids = S.list_study_ids(STUDIES)
+    assert ids[:8] == list(S.STUDY_ORDER[:8]) and "curved-fit-sensitivity" in ids
+    studies = {i: S.load_study(i, STUDIES) for i in ids}
+    sw = studies["sweep"]
+    assert len(sw.cases) == 6 * 4 + 6
+    got = {(c.config["membrane"]["Ca"], c.config["capsule"]["K"]) for c in sw.cases}
+    Ca = [0.03, 0.06, 0.09, 0.12, 0.15, 0.18]
+    assert got == {(a, k) for a in Ca for k in [0.0, 0.12, 0.24, 0.36, 0.48]}
+    assert all(c.config["capsule"]["shape"] == "prolate" for c in sw.cases if c.config["capsule"]["K"] == 0)
+    early = studies["curved-early"]
+    ab = [(S.validate_config(c.config, c.name).initial.alpha, S.validate_config(c.config, c.name).initial.beta)
+          for c in early.cases]
+    np.testing.assert_allclose(ab, [(0, 0), (0, math.pi / 6), (0, math.pi / 2), (math.pi / 6, math.pi / 3)])
+    perturbed = S.validate_config(studies["straight-perturbed"].cases[0].config, "")
+    assert perturbed.initial.alpha == pytest.approx(math.pi / 36)
+    for st in studies.values():          # long runs use the stiff integrator
+        assert all(S.validate_config(c.config, c.name).run.scheme == "implicit" for c in st.cases)
+    sens = studies["curved-fit-sensitivity"]
+    assert {c.name for c in sens.cases} >= {"baseline", "level3", "C10", "C50"}
+    cost = S.estimate_cost(sw)
+    assert cost["time_units"] == 30 * 2000 and cost["time_units_max"] == 30 * 3000
+
+
+# ------------------------------------------------------------------ pure analysis pieces
+
+def _jeffery_traj(C, l=3.0, t_end=200.0, dt=0.05):
+    from comparisons import jeffery as J
+    t = np.arange(0.0, t_end + 1e-9, dt)
+    p = J.exact_orbit(t, l, C, phi0=0.1)
+    z = np.zeros((len(t), 3))
+    return {"t": t, "p": p, "n": np.tile([0.0, 0.0, 1.0], (len(t), 1)), "com": z,
+            "volume": np.ones(len(t)), "area": np.ones(len(t)), "attrs": {}}
+
+
+def test_convergence_of_an_exact_jeffery_orbit_and_the_orbit_type():
+    traj = _jeffery_traj(C=1.5)
+    conv = S.convergence(traj, (50.0, 200.0), 3, 0.05, 72)
+    assert conv["converged"] is True and len(conv["blocks"]) == 3
+    for b in conv["blocks"]:
+        assert b["C_eff"] == pytest.approx(1.5, rel=2e-2) and b["l_eff"] == pytest.approx(3.0, rel=2e-2)
+    from comparisons import orbits
+    s = orbits.analyze(traj, window=(50.0, 200.0))["summary"]
+    s["theta_mean"] = 1.0
+    assert S.classify_orbit(s) == "kayaking"
+    assert S.classify_orbit(dict(s, fit_tumbling=True)) == "tumbling"
+    assert S.classify_orbit(dict(s, C_b_eff=0.01)) == "log-rolling"
+    assert S.classify_orbit(dict(s, theta_mean=0.05)) == "log-rolling"
+    assert S.classify_orbit(dict(s, n_half_turns=0, n_periods=0)) == "undetermined"
+    # a drifting orbit: C changes half-way, the last two blocks disagree
+    a, b = _jeffery_traj(C=0.5, t_end=100.0), _jeffery_traj(C=3.0, t_end=100.0)
+    joined = {k: (np.concatenate([a[k], b[k][1:]]) if k != "attrs" else {}) for k in a}
+    joined["t"] = np.concatenate([a["t"], a["t"][-1] + b["t"][1:]])
+    conv = S.convergence(joined, None, 2, 0.05, 72)
+    assert conv["converged"] is False and conv["rel_change_C"] > 0.5
+
+
+def test_analysis_window_scaling_and_clipping():
+    spec = S.AnalysisSpec(window=(800.0, 2000.0))
+    assert spec.window_for(0.0, 2000.0, 2000.0, 2000.0) == ((800.0, 2000.0), "")
+    w, note = spec.window_for(0.0, 0.2, 0.2, 2000.0)               # --quick
+    assert w == pytest.approx((0.08, 0.2)) and "scaled" in note
+    w, note = spec.window_for(0.0, 500.0, 2000.0, 2000.0)          # went unstable at 500
+    assert w is None and "whole run" in note
+    w, _ = S.AnalysisSpec(window_last=100.0).window_for(0.0, 1500.0, 1500.0, 1000.0)
+    assert w == (1400.0, 1500.0)
+
+
+# ------------------------------------------------------------------ real (tiny) runs
+
+def _meta_ok(s, case):
+    cfg = S.validate_config(case.config, case.name)
+    want = {"r_p": cfg.capsule.r_p, "K": cfg.capsule.K, "Ca": cfg.Ca, "alpha": cfg.initial.alpha,
+            "beta": cfg.initial.beta, "level": cfg.capsule.level, "C": cfg.membrane.C}
+    for k, v in want.items():
+        assert s[k] == pytest.approx(v), k
+
+
+def test_two_local_workers_then_skip_extend_resume_and_report(tmp_path):
+    study = S.load_study(write_study(tmp_path / "studies"))
+    res_dir = str(tmp_path / "results")
+    out = S.run_study(study, results_dir=res_dir, workers=2, figures=True, progress=False, log=quiet)
+    assert out["exit"] == 0 and sorted(r["status"] for r in out["records"]) == ["completed"] * 2
+    for case in study.cases:
+        d = os.path.join(res_dir, "tiny", case.name)
+        s = json.load(open(os.path.join(d, "analysis.json")))
+        _meta_ok(s, case)
+        assert s["study"] == "tiny" and s["case"] == case.name and s["orbit_type"]
+        assert s["convergence"]["blocks"] and s["window"][0] == pytest.approx(0.02)
+        assert s["t_span"][1] == pytest.approx(0.1) and os.path.isfile(os.path.join(d, s["figures"]["sphere"][0]))
+    soft = json.load(open(os.path.join(res_dir, "tiny", "soft", "analysis.json")))
+    assert (soft["Ca"], soft["alpha"], soft["C"]) == (0.2, 0.3, 2.0)
+    report = open(out["report"]).read()
+    for needle in ("# Tiny test study", "| slow |", "| soft |", "## Sensitivity", "capsule study tiny",
+                   f"{soft['volume_change_max']:.2e}", "soft/figures/sphere.png", "figures/map_vs_Ca.png"):
+        assert needle in report, needle
+    doc = json.load(open(os.path.join(res_dir, "tiny", "study.json")))
+    assert [c["case"] for c in doc["cases"]] == ["slow", "soft"]
+
+    # a second call skips both finished cases: nothing is recomputed
+    h5 = os.path.join(res_dir, "tiny", "slow", "trajectory.h5")
+    mtime = os.stat(h5).st_mtime_ns
+    out = S.run_study(study, results_dir=res_dir, workers=1, figures=False, progress=False, log=quiet)
+    assert {r["action"] for r in out["records"]} == {"skip"} and os.stat(h5).st_mtime_ns == mtime
+
+    # a longer t_end extends the finished run from where it stopped
+    out = S.run_study(study, results_dir=res_dir, workers=1, sets={"run.t_end": 0.15},
+                      case_patterns=["slow"], figures=False, progress=False, log=quiet)
+    assert out["records"][0]["action"] == "extend"
+    hist = json.load(open(os.path.join(res_dir, "tiny", "slow", "case.json")))["history"]
+    assert [h["action"] for h in hist] == ["new", "extend"] and hist[1]["t_from"] == pytest.approx(0.1)
+    assert json.load(open(os.path.join(res_dir, "tiny", "slow", "analysis.json")))["t_end"] == 0.15
+
+    # a killed run (status "running" with its checkpoint) resumes instead of restarting
+    with h5py.File(os.path.join(res_dir, "tiny", "soft", "trajectory.h5"), "a") as f:
+        f.attrs["status"] = "running"
+    out = S.run_study(study, results_dir=res_dir, workers=1, case_patterns=["so*"], figures=False,
+                      progress=False, log=quiet)
+    assert out["records"][0]["action"] == "resume" and out["records"][0]["status"] == "completed"
+    hist = json.load(open(os.path.join(res_dir, "tiny", "soft", "case.json")))["history"]
+    assert [h["action"] for h in hist] == ["new", "resume"]
+
+    # another configuration in the same folder is refused, naming the keys
+    with pytest.raises(S.StudyError, match=r"differs in membrane\.kappa_b"):
+        S.run_study(study, results_dir=res_dir, sets={"membrane.kappa_b": 0.05}, progress=False, log=quiet)
+
+
+def test_unconverged_run_is_extended_up_to_t_max(tmp_path):
+    # a window of a tenth of a time unit cannot give a converged fit: extend twice to t_max
+    study = S.load_study(write_study(tmp_path, analysis_extra="extend_by = 0.025\nt_max = 0.15"))
+    out = S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, case_patterns=["slow"],
+                      figures=False, progress=False, log=quiet)
+    rec = out["records"][0]
+    assert rec["status"] == "completed" and rec["t_end"] == pytest.approx(0.15)
+    hist = json.load(open(tmp_path / "r" / "tiny" / "slow" / "case.json"))["history"]
+    assert [h["action"] for h in hist] == ["new", "extend (not converged)", "extend (not converged)"]
+    s = json.load(open(tmp_path / "r" / "tiny" / "slow" / "analysis.json"))
+    assert s["t_span"][1] == pytest.approx(0.15) and s["convergence"]["converged"] is False
+
+
+def test_unstable_case_is_reported_and_not_retried(tmp_path):
+    study = S.load_study(write_study(tmp_path))
+    sets = {"run.max_volume_change": 1e-9, "run.t_end": 0.05}     # stops at the first output check
+    out = S.run_study(study, results_dir=str(tmp_path), case_patterns=["slow"], sets=sets,
+                      workers=1, figures=False, progress=False, log=quiet)
+    assert out["exit"] == 3 and out["records"][0]["status"] == "unstable"
+    assert "| unstable |" in open(out["report"]).read()
+    out = S.run_study(study, results_dir=str(tmp_path), case_patterns=["slow"], sets=sets,
+                      workers=1, figures=False, progress=False, log=quiet)
+    assert out["records"][0]["status"] == "unstable" and "kept from an earlier call" in out["records"][0]["message"]
+    assert len(json.load(open(tmp_path / "tiny" / "slow" / "case.json"))["history"]) == 1
+
+
+def test_dask_local_cluster(tmp_path):
+    from dask.distributed import LocalCluster
+    study = S.load_study(write_study(tmp_path / "studies"))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        out = S.run_study(study, results_dir=str(tmp_path / "results"), scheduler=cluster.scheduler_address,
+                          runs_dir=str(tmp_path / "runs"), sets={"run.t_end": 0.05}, figures=False,
+                          progress=False, log=quiet)
+    assert out["exit"] == 0 and {r["status"] for r in out["records"]} == {"completed"}
+    for case in study.cases:        # trajectories under --runs, the small outputs under results
+        s = json.load(open(tmp_path / "results" / "tiny" / case.name / "analysis.json"))
+        _meta_ok(s, case)
+        assert (tmp_path / "runs" / "tiny" / case.name / "trajectory.h5").is_file()
+        assert not (tmp_path / "results" / "tiny" / case.name / "trajectory.h5").exists()
+    with pytest.raises(S.StudyError, match="cannot connect"):
+        S.run_study(study, results_dir=str(tmp_path / "x"), scheduler="tcp://127.0.0.1:9",
+                    progress=False, log=quiet, scheduler_timeout=1.0)
+
+
+def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
+    studies = tmp_path / "studies"
+    path = write_study(studies)
+    monkeypatch.chdir(tmp_path)
+    assert capsule(["study", path, "--quick", "0.05", "--cases", "slow", "--no-figures"]) == 0
+    s = json.load(open(tmp_path / "results-quick" / "tiny" / "slow" / "analysis.json"))
+    assert s["level"] == 1 and s["t_end"] == 0.05 and "scaled" in s["window_note"]
+    assert capsule(["study", "list", "--studies", str(studies), "--results", "results-quick"]) == 0
+    listing = capsys.readouterr().out
+    assert "tiny" in listing and "1/2" in listing
+    assert capsule(["study", "report", "--studies", str(studies), "--results", "results-quick"]) == 0
+    text = open(tmp_path / "results-quick" / "REPORT.md").read()
+    assert "capsule study report" in text and "capsule study tiny --quick 0.05 --cases slow" in text
+    assert "| tiny | slow | completed |" in text and "| tiny | soft | not run |" in text
+    capsys.readouterr()
+    for argv, msg in ((["study", "nosuch", "--studies", str(studies)], "unknown study 'nosuch'"),
+                      (["study", path, "--set", "t_end"], "table.key=value"),
+                      (["study", path, "--set", "run.t_end=-1", "--dry-run"], "run.t_end must be in"),
+                      (["study", path, "--workers", "0"], "--workers must be >= 1"),
+                      (["study", path, "--cases", "zz"], "matches no case"),
+                      (["study", path, "--quick", "-1"], "--quick")):
+        assert capsule(argv) == 2, argv
+        assert msg in capsys.readouterr().err, argv
+    assert capsule(["study", path, "--dry-run"]) == 0
+    assert "slow" in capsys.readouterr().out
