@@ -18,10 +18,14 @@ test-all: $(STAMP)
 	$(PY) -m pytest -q
 
 demo: $(STAMP)
-	$(VENV)/bin/capsule demo
+	$(VENV)/bin/capsule demo --out demo-out
+	$(VENV)/bin/capsule analyze demo-out
+	@echo "demo: trajectory demo-out/trajectory.h5, analysis demo-out/analysis.json, figures demo-out/figures/"
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_forces.py
+	$(PY) benchmarks/bench_single_layer.py
+	$(PY) benchmarks/bench_stiff.py
 
 clean-venv:
 	rm -rf $(VENV)

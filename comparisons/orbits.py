@@ -105,10 +105,15 @@ def values_at_crossings(t, values, phi, phi_ref=np.pi):
     return tc, np.interp(tc, np.asarray(t, float), np.asarray(values, float))
 
 
-def sign_changes(x):
-    """Number of sign changes of a series (zeros skipped): e.g. p_z crossing the x–y plane."""
-    s = np.sign(np.asarray(x, dtype=float))
-    s = s[s != 0]
+def sign_changes(x, tol=1e-9):
+    """Number of sign changes of a series: e.g. p_z crossing the x–y plane.
+
+    Values with |x| ≤ tol count as zero and are skipped, so that round-off about an exact zero
+    (a capsule that stays in the x–y plane has p_z ≈ 1e-16) is not counted as crossings.
+    """
+    x = np.asarray(x, dtype=float)
+    s = np.sign(x)
+    s = s[np.abs(x) > tol]
     return int(np.count_nonzero(s[1:] != s[:-1]))
 
 

@@ -174,3 +174,10 @@ def test_half_turn_period_for_short_runs():
     assert s["n_half_turns"] == 2                      # φ = π, 2π, 3π at γ̇t ≈ 3.9, 11.8, 19.6
     assert s["period_half_turns"] == pytest.approx(J.period(l), rel=1e-6)
     assert s["l_period"] == pytest.approx(l, rel=1e-5)
+
+
+def test_sign_changes_ignore_round_off_about_zero():
+    from comparisons.orbits import sign_changes
+    noise = 1e-16 * np.sin(np.arange(200) * 1.7)
+    assert sign_changes(noise) == 0
+    assert sign_changes(np.sin(np.linspace(0.1, 4 * np.pi - 0.1, 200)) + noise) == 3

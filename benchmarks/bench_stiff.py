@@ -1,0 +1,89 @@
+"""Benchmark of the stiff integrator against the study's AB2 scheme (issue 4), one run, one table.
+
+    python benchmarks/bench_stiff.py                 # the full benchmark (AB2 part ≈ 5 min)
+    python benchmarks/bench_stiff.py --t-long 200    # a shorter long run
+
+1. Headline case (curved, r_p 4.8, K 0.36, Ca 0.12, level 2, (α, β) = (0, π/6)), γ̇t 0 → 10:
+   AB2 at Δt = 0.02 Ca l and the implicit scheme; wall times, ratio, max |Δp| and max |Δn|.
+2. The implicit scheme 0 → t_long (2000): wall time, steps, rejected steps, velocity evaluations,
+   Jacobian builds, LU factorisations, relative volume drift.
+3. Halving rtol: |p(t) − p_{rtol/2}(t)| at t = t_cmp (200).
+Both schemes use the same model (volume correction included), so the differences are the
+integrators' alone.
+"""
+import argparse
+import time
+
+import numpy as np
+
+from bim_capsule.dynamics.simulation import simulate
+from bim_capsule.io.config import parse_config
+
+
+def headline(**run):
+    raw = {"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": run.pop("level", 2)},
+           "membrane": {"law": "skalak", "Ca": 0.12, "C": 1.0, "kappa_b": 0.04},
+           "initial": {"alpha": 0.0, "beta": float(np.pi / 6)},
+           "run": {"output_every": 0.05, "snapshot_every": 1e6, **run}}
+    return parse_config(raw)
+
+
+def timed(cfg, progress):
+    t0 = time.perf_counter()
+    tr = simulate(cfg, progress=progress)
+    return tr, time.perf_counter() - t0
+
+
+def stats(tr):
+    return {k[6:]: v for k, v in tr["attrs"].items() if k.startswith("stats_")}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--t-short", type=float, default=10.0)
+    ap.add_argument("--t-long", type=float, default=2000.0)
+    ap.add_argument("--t-cmp", type=float, default=200.0)
+    ap.add_argument("--rtol", type=float, default=1e-4)
+    ap.add_argument("--level", type=int, default=2)
+    ap.add_argument("--skip-ab2", action="store_true")
+    ap.add_argument("--progress", action="store_true")
+    a = ap.parse_args(argv)
+    rows = []
+    imp, w_imp = timed(headline(t_end=a.t_short, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
+    if not a.skip_ab2:
+        ab2, w_ab2 = timed(headline(t_end=a.t_short, scheme="ab2", level=a.level), a.progress)
+        dp = np.abs(ab2["p"] - imp["p"]).max()
+        dn = np.abs(ab2["n"] - imp["n"]).max()
+        rows += [("AB2 0→%g wall [s]" % a.t_short, f"{w_ab2:.1f}"),
+                 ("AB2 steps (Δt = 0.02 Ca l)", f"{stats(ab2)['steps']} (Δt = {stats(ab2)['dt']:.3e})")]
+    rows += [("implicit 0→%g wall [s]" % a.t_short, f"{w_imp:.2f}"),
+             ("implicit steps / evaluations / Jacobians", "{steps} / {evaluations} / {jacobians}".format(**stats(imp)))]
+    if not a.skip_ab2:
+        rows += [("speed-up AB2 / implicit", f"{w_ab2 / w_imp:.0f}"),
+                 ("max |p_AB2 − p_implicit| over [0, %g]" % a.t_short, f"{dp:.2e}"),
+                 ("max |n_AB2 − n_implicit| over [0, %g]" % a.t_short, f"{dn:.2e}")]
+    if a.t_long > 0:
+        long, w_long = timed(headline(t_end=a.t_long, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
+        s = stats(long)
+        rows += [("implicit 0→%g wall [s]" % a.t_long, f"{w_long:.1f}"),
+                 ("  steps / rejected", f"{s['steps']} / {s['rejected']}"),
+                 ("  velocity evaluations (4 stages, 3 new per step)", f"{s['evaluations']}"),
+                 ("  Newton iterations", "none (linearly implicit: 4 LU solves per step)"),
+                 ("  Jacobian builds / LU factorisations", f"{s['jacobians']} / {s['factorizations']}"),
+                 ("  relative volume drift V(t_end)/V(0) − 1", f"{long['volume'][-1] / long['volume'][0] - 1:+.2e}"),
+                 ("  max relative volume change", f"{np.abs(long['volume'] / long['volume'][0] - 1).max():.2e}")]
+    if a.t_cmp > 0:
+        t_cmp = min(a.t_cmp, a.t_long) if a.t_long > 0 else a.t_cmp
+        ref = long if a.t_long > 0 else timed(headline(t_end=t_cmp, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)[0]
+        half, _ = timed(headline(t_end=t_cmp, scheme="implicit", rtol=a.rtol / 2, level=a.level), a.progress)
+        k = int(np.argmin(np.abs(ref["t"] - t_cmp)))
+        j = int(np.argmin(np.abs(half["t"] - t_cmp)))
+        rows += [(f"|p_rtol(t) − p_rtol/2(t)| at t = {t_cmp:g}", f"{np.linalg.norm(ref['p'][k] - half['p'][j]):.2e}")]
+    w = max(len(r[0]) for r in rows)
+    print(f"stiff integrator benchmark: curved r_p 4.8, K 0.36, Ca 0.12, level {a.level}, rtol {a.rtol:g}")
+    for name, val in rows:
+        print(f"  {name:<{w}}  {val}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,547 @@
+"""Numba kernels of the Stokes single layer (the plain-numpy reference is in single_layer.py).
+
+Every kernel computes exactly the discretisation of ``single_layer.py``; tests keep the two
+equal to round-off. Units: lengths in c, viscosity μ = 1, densities in force per area.
+
+Rule selection for target x_i and triangle T (centroid c_T, longest edge h_T, d = |x_i − c_T|):
+    T ∋ x_i            → polar vertex rule (quadrature.polar_vertex_rule)
+    d < κ h_T          → adaptive subdivision (quadrature.adaptive_near_rule)
+    d < radii[r] h_T   → regular rule r (first such r), else the base rule (the last one)
+The regular rules are stacked: rule r occupies points offsets[r] … offsets[r+1] − 1.
+The single-layer kernel sums the base rule over *all* triangles in one branch-free SIMD pass
+and then, for the few triangles that need a better rule, adds (better rule − base rule).
+"""
+import numpy as np
+from numba import njit, prange
+
+INV_8PI = 1.0 / (8.0 * np.pi)
+
+# Reassociation lets LLVM vectorise the reductions; x ** -0.5 (not 1/np.sqrt, which numba keeps
+# scalar) is lowered to the IEEE vector sqrt and division: no approximate instruction is used.
+_FAST = {"reassoc", "nsz", "contract", "nnan", "ninf", "arcp"}
+
+
+@njit(cache=True, parallel=True)
+def face_geometry(x, faces):
+    """Per face: area A (M,), unit normal n (M, 3), centroid (M, 3), squared longest edge (M,)."""
+    M = faces.shape[0]
+    area = np.empty(M)
+    normal = np.empty((M, 3))
+    cen = np.empty((M, 3))
+    h2 = np.empty(M)
+    for t in prange(M):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        e10, e11, e12 = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
+        e20, e21, e22 = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
+        e30, e31, e32 = x[c, 0] - x[b, 0], x[c, 1] - x[b, 1], x[c, 2] - x[b, 2]
+        n0 = 0.5 * (e11 * e22 - e12 * e21)                 # ½ (x1 − x0) × (x2 − x0)
+        n1 = 0.5 * (e12 * e20 - e10 * e22)
+        n2 = 0.5 * (e10 * e21 - e11 * e20)
+        A = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        area[t] = A
+        normal[t, 0] = n0 / A
+        normal[t, 1] = n1 / A
+        normal[t, 2] = n2 / A
+        for d in range(3):
+            cen[t, d] = (x[a, d] + x[b, d] + x[c, d]) / 3.0
+        h2[t] = max(e10 * e10 + e11 * e11 + e12 * e12, e20 * e20 + e21 * e21 + e22 * e22,
+                    e30 * e30 + e31 * e31 + e32 * e32)
+    return area, normal, cen, h2
+
+
+@njit(cache=True, parallel=True)
+def rule_points(x, faces, area, bary, w):
+    """Quadrature points y (M, Q, 3) and weights A_T w_q (M, Q) of the stacked regular rules."""
+    M = faces.shape[0]
+    Q = bary.shape[0]
+    y = np.empty((M, Q, 3))
+    wa = np.empty((M, Q))
+    for t in prange(M):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        for q in range(Q):
+            l0, l1, l2 = bary[q, 0], bary[q, 1], bary[q, 2]
+            for d in range(3):
+                y[t, q, d] = l0 * x[a, d] + l1 * x[b, d] + l2 * x[c, d]
+            wa[t, q] = area[t] * w[q]
+    return y, wa
+
+
+@njit(cache=True, parallel=True)
+def rule_density(faces, density, bary):
+    """Linearly interpolated density at the stacked rule points, (M, Q, 3)."""
+    M = faces.shape[0]
+    Q = bary.shape[0]
+    f = np.empty((M, Q, 3))
+    for t in prange(M):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        for q in range(Q):
+            l0, l1, l2 = bary[q, 0], bary[q, 1], bary[q, 2]
+            for d in range(3):
+                f[t, q, d] = l0 * density[a, d] + l1 * density[b, d] + l2 * density[c, d]
+    return f
+
+
+@njit(cache=True)
+def polar_points(x, ia, ib, ic, area, gu, gwu, gs, gws, max_piece, max_pieces, lam, rvec, wq):
+    """Polar vertex rule about node ia on triangle (ia, ib, ic) (quadrature.polar_vertex_rule).
+
+    Fills lam (K, 3) barycentrics on (ia, ib, ic), rvec (K, 3) = x_ia − y_q, wq (K,) = A w_q;
+    returns K. r is formed as σ (x_ia − e(u)), e(u) the opposite-edge point, to avoid
+    cancellation near the vertex.
+    """
+    L2 = 0.0
+    for d in range(3):
+        L2 += (x[ic, d] - x[ib, d]) ** 2
+    L = np.sqrt(L2)
+    s1 = 0.0
+    s2 = 0.0
+    for d in range(3):
+        tau = (x[ic, d] - x[ib, d]) / L
+        s1 += (x[ib, d] - x[ia, d]) * tau
+        s2 += (x[ic, d] - x[ia, d]) * tau
+    hh = 0.0
+    for d in range(3):
+        tau = (x[ic, d] - x[ib, d]) / L
+        hh += ((x[ib, d] - x[ia, d]) - s1 * tau) ** 2
+    h = np.sqrt(hh)
+    u1 = np.arcsinh(s1 / h)
+    u2 = np.arcsinh(s2 / h)
+    m = int(min(max_pieces, max(1.0, np.ceil((u2 - u1) / max_piece))))
+    du = (u2 - u1) / m
+    nu = gu.shape[0]
+    ns = gs.shape[0]
+    k = 0
+    for j in range(ns):                       # same ordering as polar_vertex_rule: σ outer
+        sig = gs[j]
+        for p in range(m):
+            for q in range(nu):
+                u = u1 + du * (p + gu[q])
+                eu = np.exp(u)
+                t = (h * 0.5 * (eu - 1.0 / eu) - s1) / L         # s = h sinh u
+                wt = h * 0.5 * (eu + 1.0 / eu) / L * (du * gwu[q])  # ds = h cosh u du
+                lam[k, 0] = 1.0 - sig
+                lam[k, 1] = sig * (1.0 - t)
+                lam[k, 2] = sig * t
+                for d in range(3):
+                    e = x[ib, d] + t * (x[ic, d] - x[ib, d])
+                    rvec[k, d] = sig * (x[ia, d] - e)
+                wq[k] = area * 2.0 * gws[j] * sig * wt
+                k += 1
+    return k
+
+
+@njit(cache=True)
+def adaptive_points(x, xi0, xi1, xi2, ia, ib, ic, area, child, children, kappa2, max_depth,
+                    max_leaves, cb, cw, stack_c, stack_d, P, Cs, lam, wq):
+    """Adaptive subdivision of midpoint child ``child`` of triangle (ia, ib, ic) for target x_i
+    (quadrature._subtree_rule, same visiting order). Fills lam (K, 3) barycentrics on
+    (ia, ib, ic) and wq (K,) = A w_q; returns K. P, Cs: (3, 3) scratch."""
+    nc = cb.shape[0]
+    for r in range(3):
+        for j in range(3):
+            stack_c[0, r, j] = children[child, r, j]
+    stack_d[0] = 1
+    sp = 1
+    n_leaves = 0
+    K = 0
+    while sp > 0:
+        sp -= 1
+        depth = stack_d[sp]
+        for r in range(3):
+            for j in range(3):
+                Cs[r, j] = stack_c[sp, r, j]
+        # physical corners P_k = Σ_j C[k, j] x_j, centroid, squared longest edge
+        for k in range(3):
+            for d in range(3):
+                P[k, d] = Cs[k, 0] * x[ia, d] + Cs[k, 1] * x[ib, d] + Cs[k, 2] * x[ic, d]
+        e01 = 0.0
+        e02 = 0.0
+        e12 = 0.0
+        for d in range(3):
+            e01 += (P[1, d] - P[0, d]) ** 2
+            e02 += (P[2, d] - P[0, d]) ** 2
+            e12 += (P[2, d] - P[1, d]) ** 2
+        c0 = (P[0, 0] + P[1, 0] + P[2, 0]) / 3.0
+        c1 = (P[0, 1] + P[1, 1] + P[2, 1]) / 3.0
+        c2 = (P[0, 2] + P[1, 2] + P[2, 2]) / 3.0
+        dd = (xi0 - c0) ** 2 + (xi1 - c1) ** 2 + (xi2 - c2) ** 2
+        h2 = max(e01, max(e02, e12))
+        if dd >= kappa2 * h2 or depth >= max_depth or n_leaves + sp + 4 > max_leaves:
+            scale = area
+            for _ in range(depth):
+                scale *= 0.25
+            for q in range(nc):
+                b0, b1, b2 = cb[q, 0], cb[q, 1], cb[q, 2]
+                for j in range(3):
+                    lam[K, j] = b0 * Cs[0, j] + b1 * Cs[1, j] + b2 * Cs[2, j]
+                wq[K] = scale * cw[q]
+                K += 1
+            n_leaves += 1
+            continue
+        # push the four midpoint children (A, ab, ca), (ab, B, bc), (ca, bc, C), (ab, bc, ca)
+        # in this order (quadrature.CHILDREN)
+        for j in range(3):
+            a, b, c = Cs[0, j], Cs[1, j], Cs[2, j]
+            ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
+            stack_c[sp, 0, j], stack_c[sp, 1, j], stack_c[sp, 2, j] = a, ab, ca
+            stack_c[sp + 1, 0, j], stack_c[sp + 1, 1, j], stack_c[sp + 1, 2, j] = ab, b, bc
+            stack_c[sp + 2, 0, j], stack_c[sp + 2, 1, j], stack_c[sp + 2, 2, j] = ca, bc, c
+            stack_c[sp + 3, 0, j], stack_c[sp + 3, 1, j], stack_c[sp + 3, 2, j] = ab, bc, ca
+        for k in range(4):
+            stack_d[sp + k] = depth + 1
+        sp += 4
+    return K
+
+
+@njit(cache=True)
+def _child_accepted(x, xi0, xi1, xi2, ia, ib, ic, ccb, c, kappa2, h2t):
+    """Is midpoint child c of triangle (ia, ib, ic) far enough: |x_i − c_c|² ≥ κ² h_T²/4?"""
+    l0, l1, l2 = ccb[c, 0], ccb[c, 1], ccb[c, 2]
+    d0 = xi0 - (l0 * x[ia, 0] + l1 * x[ib, 0] + l2 * x[ic, 0])
+    d1 = xi1 - (l0 * x[ia, 1] + l1 * x[ib, 1] + l2 * x[ic, 1])
+    d2 = xi2 - (l0 * x[ia, 2] + l1 * x[ib, 2] + l2 * x[ic, 2])
+    return d0 * d0 + d1 * d1 + d2 * d2 >= kappa2 * 0.25 * h2t
+
+
+@njit(cache=True)
+def _rule_index(dd, h2t, thr2):
+    """Index of the regular rule for squared distance dd to a triangle with squared size h2t."""
+    for r in range(thr2.shape[0]):
+        if dd < thr2[r] * h2t:
+            return r
+    return thr2.shape[0]
+
+
+@njit(cache=True)
+def _dist2(xi0, xi1, xi2, cen, t):
+    return (xi0 - cen[t, 0]) ** 2 + (xi1 - cen[t, 1]) ** 2 + (xi2 - cen[t, 2]) ** 2
+
+
+@njit(cache=True)
+def _rotate_to(faces, t, i):
+    """The other two vertices (ib, ic) of face t, in orientation order starting at node i."""
+    v0, v1, v2 = faces[t, 0], faces[t, 1], faces[t, 2]
+    if v0 == i:
+        return v1, v2
+    if v1 == i:
+        return v2, v0
+    return v0, v1
+
+
+@njit(cache=True, parallel=True)
+def base_soa(y, wa, fq, normal, q0, q1):
+    """Structure-of-arrays copy of the base rule (points q0 … q1 − 1 of every triangle):
+    Y (3, P) points, WF (3, P) = A w Δf, WN (3, P) = A w n_T, P = M (q1 − q0)."""
+    M = y.shape[0]
+    nq = q1 - q0
+    P = M * nq
+    Y = np.empty((3, P))
+    WF = np.empty((3, P))
+    WN = np.empty((3, P))
+    for t in prange(M):
+        for q in range(nq):
+            k = t * nq + q
+            w = wa[t, q0 + q]
+            for d in range(3):
+                Y[d, k] = y[t, q0 + q, d]
+                WF[d, k] = w * fq[t, q0 + q, d]
+                WN[d, k] = w * normal[t, d]
+    return Y, WF, WN
+
+
+@njit(cache=True, fastmath=_FAST)
+def _base_sum(xi0, xi1, xi2, pi, Y, WF, WN):
+    """Σ_k G(x_i, Y_k)·(WF_k − p_i WN_k), G = I/r + r r/r³ (branch-free, SIMD)."""
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    for k in range(Y.shape[1]):
+        g0 = WF[0, k] - pi * WN[0, k]
+        g1 = WF[1, k] - pi * WN[1, k]
+        g2 = WF[2, k] - pi * WN[2, k]
+        r0 = xi0 - Y[0, k]
+        r1 = xi1 - Y[1, k]
+        r2 = xi2 - Y[2, k]
+        inv = (r0 * r0 + r1 * r1 + r2 * r2) ** -0.5
+        rg = (r0 * g0 + r1 * g1 + r2 * g2) * inv * inv * inv
+        a0 += g0 * inv + r0 * rg
+        a1 += g1 * inv + r1 * rg
+        a2 += g2 * inv + r2 * rg
+    return a0, a1, a2
+
+
+@njit(cache=True, fastmath=_FAST)
+def _pair_sum(R, G, n):
+    """Σ_k G(R_k)·G_k over the first n buffered (r, weighted density) pairs (SIMD)."""
+    a0 = 0.0
+    a1 = 0.0
+    a2 = 0.0
+    for k in range(n):
+        r0, r1, r2 = R[0, k], R[1, k], R[2, k]
+        g0, g1, g2 = G[0, k], G[1, k], G[2, k]
+        inv = (r0 * r0 + r1 * r1 + r2 * r2) ** -0.5
+        rg = (r0 * g0 + r1 * g1 + r2 * g2) * inv * inv * inv
+        a0 += g0 * inv + r0 * rg
+        a1 += g1 * inv + r1 * rg
+        a2 += g2 * inv + r2 * rg
+    return a0, a1, a2
+
+
+@njit(cache=True)
+def _grow(R, G, n, extra):
+    """Larger buffers with room for n + extra pairs (the first n kept)."""
+    cap = max(2 * R.shape[1], n + extra)
+    R2 = np.empty((3, cap))
+    G2 = np.empty((3, cap))
+    R2[:, :n] = R[:, :n]
+    G2[:, :n] = G[:, :n]
+    return R2, G2
+
+
+@njit(cache=True)
+def _push_rule(R, G, n, xi0, xi1, xi2, pi, t, y, wa, fq, n0, n1, n2, q0, q1, sign):
+    """Append the regular points q0 … q1 − 1 of triangle t, weights times ``sign``."""
+    for q in range(q0, q1):
+        w = sign * wa[t, q]
+        R[0, n] = xi0 - y[t, q, 0]
+        R[1, n] = xi1 - y[t, q, 1]
+        R[2, n] = xi2 - y[t, q, 2]
+        G[0, n] = w * (fq[t, q, 0] - pi * n0)
+        G[1, n] = w * (fq[t, q, 1] - pi * n1)
+        G[2, n] = w * (fq[t, q, 2] - pi * n2)
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _push_bary(R, G, n, x, density, i, ia, ib, ic, pi, n0, n1, n2, lam, wq, K, rvec, use_rvec):
+    """Append K points given by barycentrics lam on (ia, ib, ic) and weights wq; r = x_i − y,
+    or the precomputed rvec (polar rule)."""
+    for q in range(K):
+        l0, l1, l2 = lam[q, 0], lam[q, 1], lam[q, 2]
+        w = wq[q]
+        for d in range(3):
+            if use_rvec:
+                R[d, n] = rvec[q, d]
+            else:
+                R[d, n] = x[i, d] - (l0 * x[ia, d] + l1 * x[ib, d] + l2 * x[ic, d])
+        G[0, n] = w * (l0 * density[ia, 0] + l1 * density[ib, 0] + l2 * density[ic, 0] - pi * n0)
+        G[1, n] = w * (l0 * density[ia, 1] + l1 * density[ib, 1] + l2 * density[ic, 1] - pi * n1)
+        G[2, n] = w * (l0 * density[ia, 2] + l1 * density[ib, 2] + l2 * density[ic, 2] - pi * n2)
+        n += 1
+    return n
+
+
+@njit(cache=True, parallel=True)
+def single_layer_kernel(x, faces, density, p, area, normal, cen, h2, y, wa, fq, offsets, thr2,
+                        polar, near, Y, WF, WN, nchunk):
+    """u_i = 1/(8π) Σ_T ∫_T G(x_i, y)·[Δf(y) − p_i n_T] dS,  G = I/r + r r/r³, r = x_i − y.
+
+    p_i = Δf_i · n_i (subtraction with ∫_S G·n dS = 0). polar = (gu, gwu, gs, gws, max_piece,
+    max_pieces); near = (kappa2, max_depth, max_leaves, cb, cw, children, ccb): the adaptive
+    rule (subtriangle rule (cb, cw), CHILDREN, child-centroid barycentrics); the composite child
+    rule sits after the regular rules in the stacked points. (Y, WF, WN) from ``base_soa``;
+    the targets are processed in ``nchunk`` interleaved chunks sharing scratch. Returns (N, 3).
+    """
+    gu, gwu, gs, gws, max_piece, max_pieces = polar
+    kappa2, max_depth, max_leaves, cb, cw, children, ccb = near
+    nchild = cb.shape[0]
+    comp0 = offsets[offsets.shape[0] - 1]
+    N = x.shape[0]
+    M = faces.shape[0]
+    kpol = max_pieces * gu.shape[0] * gs.shape[0]
+    knear = max_leaves * nchild
+    base = offsets.shape[0] - 2
+    nbase = offsets[base + 1] - offsets[base]
+    nbest = offsets[1] - offsets[0]
+    r_list = kappa2
+    if thr2.shape[0] > 0:
+        r_list = max(kappa2, thr2[thr2.shape[0] - 1])
+    need = nbase + max(kpol, 4 * knear, nbest)       # most buffer entries one triangle adds
+    nchunk = max(1, min(N, nchunk))
+    out = np.empty((N, 3))
+    for chunk in prange(nchunk):
+        # scratch reused by all targets of this chunk (targets chunk, chunk + nchunk, …)
+        lam = np.empty((max(kpol, knear), 3))
+        rvec = np.empty((kpol, 3))
+        wq = np.empty(max(kpol, knear))
+        stack_c = np.empty((3 * max_depth + 2, 3, 3))
+        stack_d = np.empty(3 * max_depth + 2, dtype=np.int64)
+        P = np.empty((3, 3))
+        Cs = np.empty((3, 3))
+        listed = np.empty(M, dtype=np.int64)
+        R = np.empty((3, 4096 + need))
+        G = np.empty((3, 4096 + need))
+        for i in range(chunk, N, nchunk):
+            xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+            pi = p[i]
+            # base rule on every triangle
+            a0, a1, a2 = _base_sum(xi0, xi1, xi2, pi, Y, WF, WN)
+            # triangles that need a better rule: those containing node i and the near ones
+            nn = 0
+            for t in range(M):
+                if (faces[t, 0] == i or faces[t, 1] == i or faces[t, 2] == i
+                        or _dist2(xi0, xi1, xi2, cen, t) < r_list * h2[t]):
+                    listed[nn] = t
+                    nn += 1
+            nb = 0
+            for j in range(nn):
+                t = listed[j]
+                n0, n1, n2 = normal[t, 0], normal[t, 1], normal[t, 2]
+                if nb + need > R.shape[1]:
+                    R, G = _grow(R, G, nb, need)
+                # − base rule of this triangle
+                nb = _push_rule(R, G, nb, xi0, xi1, xi2, pi, t, y, wa, fq, n0, n1, n2,
+                                offsets[base], offsets[base + 1], -1.0)
+                if faces[t, 0] == i or faces[t, 1] == i or faces[t, 2] == i:
+                    ib, ic = _rotate_to(faces, t, i)            # + polar rule about node i
+                    K = polar_points(x, i, ib, ic, area[t], gu, gwu, gs, gws, max_piece,
+                                     max_pieces, lam, rvec, wq)
+                    nb = _push_bary(R, G, nb, x, density, i, i, ib, ic, pi, n0, n1, n2,
+                                    lam, wq, K, rvec, True)
+                    continue
+                dd = _dist2(xi0, xi1, xi2, cen, t)
+                if dd < kappa2 * h2[t]:                          # + adaptive subdivision
+                    ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
+                    for c in range(4):
+                        if _child_accepted(x, xi0, xi1, xi2, ia, ib, ic, ccb, c, kappa2, h2[t]):
+                            q0 = comp0 + c * nchild                # precomputed child rule
+                            nb = _push_rule(R, G, nb, xi0, xi1, xi2, pi, t, y, wa, fq,
+                                            n0, n1, n2, q0, q0 + nchild, 1.0)
+                        else:
+                            K = adaptive_points(x, xi0, xi1, xi2, ia, ib, ic, area[t], c,
+                                                children, kappa2, max_depth, max_leaves, cb, cw,
+                                                stack_c, stack_d, P, Cs, lam, wq)
+                            nb = _push_bary(R, G, nb, x, density, i, ia, ib, ic, pi, n0, n1, n2,
+                                            lam, wq, K, rvec, False)
+                else:                                            # + the better regular rule
+                    rule = _rule_index(dd, h2[t], thr2)
+                    nb = _push_rule(R, G, nb, xi0, xi1, xi2, pi, t, y, wa, fq, n0, n1, n2,
+                                    offsets[rule], offsets[rule + 1], 1.0)
+            c0, c1, c2 = _pair_sum(R, G, nb)
+            out[i, 0] = (a0 + c0) * INV_8PI
+            out[i, 1] = (a1 + c1) * INV_8PI
+            out[i, 2] = (a2 + c2) * INV_8PI
+    return out
+
+
+@njit(cache=True)
+def _add_point(blk, sn, l0, l1, l2, w, r0, r1, r2, n0, n1, n2):
+    """Accumulate w G(r) into the three vertex blocks (weights λ_k) and w G·n_T into sn."""
+    inv = 1.0 / np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    inv3 = inv * inv * inv
+    g00 = w * (inv + r0 * r0 * inv3)
+    g11 = w * (inv + r1 * r1 * inv3)
+    g22 = w * (inv + r2 * r2 * inv3)
+    g01 = w * (r0 * r1 * inv3)
+    g02 = w * (r0 * r2 * inv3)
+    g12 = w * (r1 * r2 * inv3)
+    for k in range(3):
+        lk = l0 if k == 0 else (l1 if k == 1 else l2)
+        blk[k, 0] += lk * g00
+        blk[k, 1] += lk * g11
+        blk[k, 2] += lk * g22
+        blk[k, 3] += lk * g01
+        blk[k, 4] += lk * g02
+        blk[k, 5] += lk * g12
+    sn[0] += g00 * n0 + g01 * n1 + g02 * n2
+    sn[1] += g01 * n0 + g11 * n1 + g12 * n2
+    sn[2] += g02 * n0 + g12 * n1 + g22 * n2
+
+
+@njit(cache=True)
+def _scatter(Mat, i, blk, verts):
+    """Mat[3i:3i+3, 3v:3v+3] += symmetric 3×3 block k, for the face's vertices v = verts[k]."""
+    for k in range(3):
+        c = 3 * verts[k]
+        r = 3 * i
+        Mat[r, c] += blk[k, 0]
+        Mat[r + 1, c + 1] += blk[k, 1]
+        Mat[r + 2, c + 2] += blk[k, 2]
+        Mat[r, c + 1] += blk[k, 3]
+        Mat[r + 1, c] += blk[k, 3]
+        Mat[r, c + 2] += blk[k, 4]
+        Mat[r + 2, c] += blk[k, 4]
+        Mat[r + 1, c + 2] += blk[k, 5]
+        Mat[r + 2, c + 1] += blk[k, 5]
+
+
+@njit(cache=True, parallel=True)
+def mobility_kernel(x, faces, nnode, area, normal, cen, h2, y, wa, bary, offsets, thr2,
+                    polar, near):
+    """Dense (3N, 3N) matrix of the single-layer operator, subtraction included.
+
+    M[i, j] = 1/(8π) Σ_{T ∋ j} ∫_T λ_j(y) G(x_i, y) dS
+              − δ_ij 1/(8π) [Σ_T ∫_T G(x_i, y)·n_T dS] n_iᵀ.
+    Same rules as ``single_layer_kernel`` (every triangle with its own rule, no base pass).
+    """
+    gu, gwu, gs, gws, max_piece, max_pieces = polar
+    kappa2, max_depth, max_leaves, cb, cw, children, ccb = near
+    nchild = cb.shape[0]
+    comp0 = offsets[offsets.shape[0] - 1]
+    N = x.shape[0]
+    M = faces.shape[0]
+    kpol = max_pieces * gu.shape[0] * gs.shape[0]
+    knear = max_leaves * nchild
+    Mat = np.zeros((3 * N, 3 * N))
+    for i in prange(N):
+        lam = np.empty((max(kpol, knear), 3))
+        rvec = np.empty((kpol, 3))
+        wq = np.empty(max(kpol, knear))
+        stack_c = np.empty((3 * max_depth + 2, 3, 3))
+        stack_d = np.empty(3 * max_depth + 2, dtype=np.int64)
+        P = np.empty((3, 3))
+        Cs = np.empty((3, 3))
+        blk = np.empty((3, 6))
+        sn = np.zeros(3)
+        verts = np.empty(3, dtype=np.int64)
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        for t in range(M):
+            n0, n1, n2 = normal[t, 0], normal[t, 1], normal[t, 2]
+            blk[:, :] = 0.0
+            if faces[t, 0] == i or faces[t, 1] == i or faces[t, 2] == i:
+                ib, ic = _rotate_to(faces, t, i)
+                verts[0], verts[1], verts[2] = i, ib, ic
+                K = polar_points(x, i, ib, ic, area[t], gu, gwu, gs, gws, max_piece, max_pieces,
+                                 lam, rvec, wq)
+                for q in range(K):
+                    _add_point(blk, sn, lam[q, 0], lam[q, 1], lam[q, 2], wq[q],
+                               rvec[q, 0], rvec[q, 1], rvec[q, 2], n0, n1, n2)
+            else:
+                ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
+                verts[0], verts[1], verts[2] = ia, ib, ic
+                dd = _dist2(xi0, xi1, xi2, cen, t)
+                if dd < kappa2 * h2[t]:
+                    for c in range(4):
+                        if _child_accepted(x, xi0, xi1, xi2, ia, ib, ic, ccb, c, kappa2, h2[t]):
+                            q0 = comp0 + c * nchild
+                            for q in range(q0, q0 + nchild):
+                                _add_point(blk, sn, bary[q, 0], bary[q, 1], bary[q, 2], wa[t, q],
+                                           xi0 - y[t, q, 0], xi1 - y[t, q, 1], xi2 - y[t, q, 2],
+                                           n0, n1, n2)
+                            continue
+                        K = adaptive_points(x, xi0, xi1, xi2, ia, ib, ic, area[t], c, children,
+                                            kappa2, max_depth, max_leaves, cb, cw, stack_c,
+                                            stack_d, P, Cs, lam, wq)
+                        for q in range(K):
+                            l0, l1, l2 = lam[q, 0], lam[q, 1], lam[q, 2]
+                            _add_point(blk, sn, l0, l1, l2, wq[q],
+                                       xi0 - (l0 * x[ia, 0] + l1 * x[ib, 0] + l2 * x[ic, 0]),
+                                       xi1 - (l0 * x[ia, 1] + l1 * x[ib, 1] + l2 * x[ic, 1]),
+                                       xi2 - (l0 * x[ia, 2] + l1 * x[ib, 2] + l2 * x[ic, 2]),
+                                       n0, n1, n2)
+                else:
+                    rule = _rule_index(dd, h2[t], thr2)
+                    for q in range(offsets[rule], offsets[rule + 1]):
+                        _add_point(blk, sn, bary[q, 0], bary[q, 1], bary[q, 2], wa[t, q],
+                                   xi0 - y[t, q, 0], xi1 - y[t, q, 1], xi2 - y[t, q, 2],
+                                   n0, n1, n2)
+            _scatter(Mat, i, blk, verts)
+        r = 3 * i
+        for a in range(3):                     # subtraction: − (∫ G·n_T dS) ⊗ n_i
+            for b in range(3):
+                Mat[r + a, r + b] -= sn[a] * nnode[i, b]
+        for a in range(3):
+            for c in range(3 * N):
+                Mat[r + a, c] *= INV_8PI
+    return Mat

@@ -1,0 +1,161 @@
+"""The validation suite: every check is (name, value, reference, tolerance, passed).
+
+    run_validation(quick=True)  →  list of Check, written by write_report() as
+    validation/report.md and validation/summary.json
+
+Checks (each computed, never typed in):
+- single layer on the unit sphere against the exact translation/rotation/normal-load results;
+- Taylor deformation of a neo-Hookean sphere in shear against the published mean (comparisons.taylor);
+- the rigid spheroid's discrete Jeffery period (comparisons.bim_rigid) against Jeffery, within the
+  plain-discretisation yardstick of references.md;
+- deformable straight capsules at Ca = 0.06, 0.03, 0.015: period extrapolated to Ca → 0 against
+  Jeffery, within the rigid-body discretisation error of the same level (comparisons.bim_jeffery);
+- FEM reference checks when fem_capsule provides them (comparisons.fem_checks).
+"""
+from dataclasses import asdict, dataclass
+import json
+import os
+import tempfile
+
+import numpy as np
+
+# references.md, "What a plain discretisation shows": rigid spheroid Jeffery period error
+PLAIN_RIGID_PERIOD_ERROR = {(2.0, 2): 0.0040, (2.0, 3): 0.0011, (4.8, 2): 0.0139, (4.8, 3): 0.0034}
+
+
+@dataclass
+class Check:
+    """One validation check; tolerance is on |value − reference| unless `kind` says otherwise."""
+    name: str
+    value: float
+    reference: float
+    tolerance: float
+    passed: bool
+    kind: str = "abs"          # "abs": |v − r| ≤ tol; "rel": |v/r − 1| ≤ tol; "max": v ≤ tol
+    note: str = ""
+
+
+def make_check(name, value, reference, tolerance, kind="abs", note=""):
+    """Build a Check and decide whether it passed."""
+    value, reference = float(value), float(reference)
+    if kind == "rel":
+        ok = abs(value / reference - 1.0) <= tolerance
+    elif kind == "max":
+        ok = value <= tolerance
+    else:
+        ok = abs(value - reference) <= tolerance
+    return Check(name, value, reference, float(tolerance), bool(ok and np.isfinite(value)), kind, note)
+
+
+def sphere_single_layer_checks(levels):
+    """Exact sphere cases of references.md (max nodal error / velocity scale)."""
+    from bim_capsule.geometry import icosphere, vertex_normals
+    from bim_capsule.stokes import single_layer
+    limits = {2: (0.02, 0.03, 1e-3), 3: (0.005, 0.008, 2e-4), 4: (0.002, 0.003, 1e-4)}
+    out = []
+    for L in levels:
+        x, f = icosphere(L)
+        U = np.array([1.0, 0.0, 0.0])
+        e_t = np.abs(single_layer(x, f, np.tile(1.5 * U, (len(x), 1))) - U).max()
+        Om = np.array([0.0, 0.0, 1.0])
+        e_r = np.abs(single_layer(x, f, 3.0 * np.cross(Om, x)) - np.cross(Om, x)).max()
+        e_n = np.abs(single_layer(x, f, vertex_normals(x, f))).max()
+        lt, lr, ln = limits[L]
+        out += [make_check(f"sphere single layer, translation, level {L}", e_t, 0.0, lt, "max"),
+                make_check(f"sphere single layer, rotation, level {L}", e_r, 0.0, lr, "max"),
+                make_check(f"sphere single layer, normal load (no flow), level {L}", e_n, 0.0, ln, "max")]
+    return out
+
+
+def taylor_checks(levels, cas):
+    """Taylor deformation D(γ̇t = 8) of a neo-Hookean sphere within 5 % of the published mean."""
+    from .taylor import deformation_check
+    out = []
+    for L in levels:
+        for ca in cas:
+            r = deformation_check(ca, level=L)
+            out.append(make_check(f"Taylor D, sphere NH, Ca_pub {ca} (Ca_G {r['Ca_G']:g}), level {L}",
+                                  r["D"], r["reference"], 0.05, "rel",
+                                  note=f"published {r['published']}; Ca_G = 3 Ca_pub (E_s = 3G)"))
+    return out
+
+
+def rigid_jeffery_checks(levels, r_ps=(2.0, 4.8)):
+    """Discrete rigid spheroid period vs Jeffery, within 1.1 × the plain-discretisation error."""
+    from .bim_rigid import rigid_jeffery_constants
+    out, rigid = [], {}
+    for L in levels:
+        for r in r_ps:
+            c = rigid_jeffery_constants(r, L)
+            rigid[(r, L)] = c
+            out.append(make_check(f"rigid spheroid r_p {r}, level {L}: Jeffery period error (BIM, first kind)",
+                                  abs(c["period_error"]), 0.0, 1.1 * PLAIN_RIGID_PERIOD_ERROR[(r, L)], "max",
+                                  note=f"period {c['period']:.4f} vs {c['period_exact']:.4f}; ℓ = {c['ell']:.4f}"))
+    return out, rigid
+
+
+def deformable_jeffery_checks(levels, rigid, r_ps=(2.0, 4.8), cas=(0.06, 0.03, 0.015)):
+    """Period of deformable straight capsules extrapolated to Ca → 0 vs the rigid-body period.
+
+    The extrapolated period error against Jeffery must lie within the single layer's rigid-body
+    discretisation error at the same level (plus 0.1 % for the extrapolation).
+    """
+    from .bim_jeffery import extrapolate_to_rigid, jeffery_check
+    out, rows = [], []
+    for L in levels:
+        for r in r_ps:
+            res = [jeffery_check(r, ca, level=L) for ca in cas]
+            rows += res
+            T0, slope = extrapolate_to_rigid(cas, [q["period"] for q in res])
+            TJ = res[0]["period_jeffery"]
+            err_rigid = abs(rigid[(r, L)]["period_error"])
+            out.append(make_check(f"deformable r_p {r}, level {L}: period at Ca → 0 vs Jeffery",
+                                  abs(T0 / TJ - 1), 0.0, err_rigid + 1e-3, "max",
+                                  note=f"T(Ca={list(cas)}) = {[round(q['period'], 4) for q in res]}, "
+                                       f"T0 = {T0:.4f}, Jeffery {TJ:.4f}, rigid BIM {rigid[(r, L)]['period']:.4f}"))
+    return out, rows
+
+
+def run_validation(quick=True, progress=None):
+    """Run every check; quick: level 2 only and fewer cases (≤ 15 min on 2 cores)."""
+    levels = (2,) if quick else (2, 3)
+    checks = sphere_single_layer_checks((2, 3) if quick else (2, 3, 4))
+    checks += taylor_checks(levels, (0.1,) if quick else (0.05, 0.1, 0.2))
+    rigid_checks, rigid = rigid_jeffery_checks(levels)
+    checks += rigid_checks
+    dj, rows = deformable_jeffery_checks(levels, rigid)
+    checks += dj
+    try:
+        from . import fem_checks
+    except ModuleNotFoundError:
+        fem_checks = None
+    if fem_checks is not None:
+        checks += fem_checks.run(quick=quick)
+    return checks, {"jeffery_runs": rows}
+
+
+def _atomic_write(path, text):
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def write_report(checks, extra, folder="validation", command="capsule validate"):
+    """validation/summary.json ({"checks": [...]}) and validation/report.md (a table)."""
+    summary = {"command": command, "checks": [asdict(c) for c in checks], **extra,
+               "passed": all(c.passed for c in checks)}
+    _atomic_write(os.path.join(folder, "summary.json"), json.dumps(summary, indent=2))
+    lines = [f"# Validation report", "", f"Regenerate with `{command}`.", "",
+             f"{sum(c.passed for c in checks)} of {len(checks)} checks passed.", "",
+             "| check | value | reference | tolerance | pass |", "|---|---|---|---|---|"]
+    for c in checks:
+        tol = {"rel": f"±{c.tolerance:.1%} rel", "max": f"≤ {c.tolerance:.3g}", "abs": f"±{c.tolerance:.3g}"}[c.kind]
+        lines.append(f"| {c.name} | {c.value:.5g} | {c.reference:.5g} | {tol} | {'yes' if c.passed else '**NO**'} |")
+    notes = [f"- {c.name}: {c.note}" for c in checks if c.note]
+    if notes:
+        lines += ["", "## Notes", ""] + notes
+    _atomic_write(os.path.join(folder, "report.md"), "\n".join(lines) + "\n")
+    return summary

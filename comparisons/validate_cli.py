@@ -1,0 +1,27 @@
+"""`capsule validate [--quick] [--out validation]`: run the validation suite, write its report."""
+import sys
+import time
+
+
+def _cmd_validate(args):
+    from .validate import run_validation, write_report
+    t0 = time.perf_counter()
+    checks, extra = run_validation(quick=args.quick)
+    cmd = "capsule validate" + (" --quick" if args.quick else "")
+    s = write_report(checks, dict(extra, wall_s=time.perf_counter() - t0), args.out, cmd)
+    for c in checks:
+        print(f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.value:.5g} (reference {c.reference:.5g}, "
+              f"tolerance {c.tolerance:.3g} {c.kind})")
+    print(f"capsule validate: {sum(c.passed for c in checks)}/{len(checks)} passed in "
+          f"{time.perf_counter() - t0:.0f} s; report {args.out}/report.md, {args.out}/summary.json")
+    return 0 if s["passed"] else 1
+
+
+def register(sub):
+    """Add `validate` to the capsule parser."""
+    v = sub.add_parser("validate", help="run the validation suite (BIM vs exact, published, Jeffery, FEM)")
+    v.add_argument("--quick", action="store_true", help="coarse checks only (≤ 15 min on 2 cores)")
+    v.add_argument("--out", default="validation", help="output folder (default validation/)")
+    v.set_defaults(func=_cmd_validate)
+
+
