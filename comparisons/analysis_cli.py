@@ -13,21 +13,9 @@ import json
 import os
 import sys
 
+from bim_capsule.io.atomic import write_json_atomic  # noqa: F401  (also used by study.py)
+
 TRAJECTORY = "trajectory.h5"
-
-
-def write_json_atomic(path, obj):
-    """Write obj as indented JSON to path via a temporary file in the same folder + os.replace."""
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        with open(tmp, "w") as f:
-            json.dump(obj, f, indent=2, allow_nan=False)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _load(run_dir):

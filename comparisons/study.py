@@ -44,6 +44,8 @@ import time
 import tomllib
 import traceback
 
+from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
+
 RUN_TABLES = ("capsule", "membrane", "initial", "run")
 CASE_FIGURES = ("sphere", "pz_nz", "com", "theta_phi", "phi_jeffery")
 # the ids of physics.md's study table, in its order, then the extra studies
@@ -505,25 +507,6 @@ def quick_sets(t_end=QUICK_T_END):
 
 def _now():
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-
-
-def write_json_atomic(path, obj):
-    """Write obj as indented JSON via a temporary file in the same folder and os.replace."""
-    from .analysis_cli import write_json_atomic as w
-    w(path, obj)
-
-
-def write_text_atomic(path, text):
-    """Write text to path via a temporary file in the same folder and os.replace."""
-    tmp = f"{path}.{os.getpid()}.tmp"
-    try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def read_json(path):

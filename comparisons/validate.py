@@ -15,9 +15,10 @@ Checks (each computed, never typed in):
 from dataclasses import asdict, dataclass
 import json
 import os
-import tempfile
 
 import numpy as np
+
+from bim_capsule.io.atomic import write_text_atomic
 
 # references.md, "What a plain discretisation shows": rigid spheroid Jeffery period error
 PLAIN_RIGID_PERIOD_ERROR = {(2.0, 2): 0.0040, (2.0, 3): 0.0011, (4.8, 2): 0.0139, (4.8, 3): 0.0034}
@@ -134,20 +135,11 @@ def run_validation(quick=True, progress=None):
     return checks, {"jeffery_runs": rows}
 
 
-def _atomic_write(path, text):
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
 def write_report(checks, extra, folder="validation", command="capsule validate"):
     """validation/summary.json ({"checks": [...]}) and validation/report.md (a table)."""
     summary = {"command": command, "checks": [asdict(c) for c in checks], **extra,
                "passed": all(c.passed for c in checks)}
-    _atomic_write(os.path.join(folder, "summary.json"), json.dumps(summary, indent=2))
+    write_text_atomic(os.path.join(folder, "summary.json"), json.dumps(summary, indent=2))
     lines = [f"# Validation report", "", f"Regenerate with `{command}`.", "",
              f"{sum(c.passed for c in checks)} of {len(checks)} checks passed.", "",
              "| check | value | reference | tolerance | pass |", "|---|---|---|---|---|"]
@@ -157,5 +149,5 @@ def write_report(checks, extra, folder="validation", command="capsule validate")
     notes = [f"- {c.name}: {c.note}" for c in checks if c.note]
     if notes:
         lines += ["", "## Notes", ""] + notes
-    _atomic_write(os.path.join(folder, "report.md"), "\n".join(lines) + "\n")
+    write_text_atomic(os.path.join(folder, "report.md"), "\n".join(lines) + "\n")
     return summary
