@@ -117,22 +117,43 @@ def deformable_jeffery_checks(levels, rigid, r_ps=(2.0, 4.8), cas=(0.06, 0.03, 0
     return out, rows
 
 
-def run_validation(quick=True, progress=None):
-    """Run every check; quick: level 2 only and fewer cases (≤ 15 min on 2 cores)."""
+def validation_groups(quick=True):
+    """The checks in groups, as (title, callable returning (checks, extra)); quick: level 2 only."""
     levels = (2,) if quick else (2, 3)
-    checks = sphere_single_layer_checks((2, 3) if quick else (2, 3, 4))
-    checks += taylor_checks(levels, (0.1,) if quick else (0.05, 0.1, 0.2))
-    rigid_checks, rigid = rigid_jeffery_checks(levels)
-    checks += rigid_checks
-    dj, rows = deformable_jeffery_checks(levels, rigid)
-    checks += dj
+    rigid = {}
+
+    def rigid_group():
+        checks, r = rigid_jeffery_checks(levels)
+        rigid.update(r)
+        return checks, {}
+
+    def deformable_group():
+        checks, rows = deformable_jeffery_checks(levels, rigid)
+        return checks, {"jeffery_runs": rows}
+
+    groups = [("sphere single layer", lambda: (sphere_single_layer_checks((2, 3) if quick else (2, 3, 4)), {})),
+              ("Taylor deformation", lambda: (taylor_checks(levels, (0.1,) if quick else (0.05, 0.1, 0.2)), {})),
+              ("rigid spheroid (BIM)", rigid_group),
+              ("deformable straight capsules vs Jeffery", deformable_group)]
     try:
         from . import fem_checks
-    except ModuleNotFoundError:
+    except ImportError:                 # no FEM checks written yet
         fem_checks = None
     if fem_checks is not None:
-        checks += fem_checks.run(quick=quick)
-    return checks, {"jeffery_runs": rows}
+        groups += fem_checks.groups(quick=quick)
+    return groups
+
+
+def run_validation(quick=True, on_group=None):
+    """Run every group of checks; on_group(checks so far, extra) is called after each group."""
+    checks, extra = [], {}
+    for title, fn in validation_groups(quick):
+        c, e = fn()
+        checks += c
+        extra.update(e)
+        if on_group is not None:
+            on_group(checks, extra)
+    return checks, extra
 
 
 def write_report(checks, extra, folder="validation", command="capsule validate"):

@@ -6,9 +6,13 @@ import time
 def _cmd_validate(args):
     from .validate import run_validation, write_report
     t0 = time.perf_counter()
-    checks, extra = run_validation(quick=args.quick)
     cmd = "capsule validate" + (" --quick" if args.quick else "")
-    s = write_report(checks, dict(extra, wall_s=time.perf_counter() - t0), args.out, cmd)
+
+    def save(checks, extra):        # the report so far, after every group: nothing is lost
+        return write_report(checks, dict(extra, wall_s=time.perf_counter() - t0), args.out, cmd)
+
+    checks, extra = run_validation(quick=args.quick, on_group=save)
+    s = save(checks, extra)
     for c in checks:
         print(f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.value:.5g} (reference {c.reference:.5g}, "
               f"tolerance {c.tolerance:.3g} {c.kind})")
