@@ -48,7 +48,15 @@ def main(argv=None):
     ap.add_argument("--skip-ab2", action="store_true")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
-    rows = []
+    print(f"stiff integrator benchmark: curved r_p 4.8, K 0.36, Ca 0.12, level {a.level}, rtol {a.rtol:g}",
+          flush=True)
+
+    class Rows(list):            # print every row as soon as it is measured, then the table at the end
+        def __iadd__(self, more):
+            for name, val in more:
+                print(f"  ... {name}: {val}", flush=True)
+            return super().__iadd__(more)
+    rows = Rows()
     imp, w_imp = timed(headline(t_end=a.t_short, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
     if not a.skip_ab2:
         ab2, w_ab2 = timed(headline(t_end=a.t_short, scheme="ab2", level=a.level), a.progress)
@@ -80,7 +88,7 @@ def main(argv=None):
         j = int(np.argmin(np.abs(half["t"] - t_cmp)))
         rows += [(f"|p_rtol(t) − p_rtol/2(t)| at t = {t_cmp:g}", f"{np.linalg.norm(ref['p'][k] - half['p'][j]):.2e}")]
     w = max(len(r[0]) for r in rows)
-    print(f"stiff integrator benchmark: curved r_p 4.8, K 0.36, Ca 0.12, level {a.level}, rtol {a.rtol:g}")
+    print("table:")
     for name, val in rows:
         print(f"  {name:<{w}}  {val}")
 
