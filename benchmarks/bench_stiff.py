@@ -45,6 +45,9 @@ def main(argv=None):
     ap.add_argument("--t-cmp", type=float, default=200.0)
     ap.add_argument("--rtol", type=float, default=1e-4)
     ap.add_argument("--level", type=int, default=2)
+    ap.add_argument("--t-ab2", type=float, default=None,
+                    help="run AB2 only over [0, T_AB2] and scale its wall time to t_short (its cost per "
+                         "unit time is constant); default: the whole t_short")
     ap.add_argument("--skip-ab2", action="store_true")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
@@ -59,17 +62,25 @@ def main(argv=None):
     rows = Rows()
     imp, w_imp = timed(headline(t_end=a.t_short, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
     if not a.skip_ab2:
-        ab2, w_ab2 = timed(headline(t_end=a.t_short, scheme="ab2", level=a.level), a.progress)
-        dp = np.abs(ab2["p"] - imp["p"]).max()
-        dn = np.abs(ab2["n"] - imp["n"]).max()
-        rows += [("AB2 0→%g wall [s]" % a.t_short, f"{w_ab2:.1f}"),
+        t_ab2 = a.t_ab2 or a.t_short
+        ab2, w_run = timed(headline(t_end=t_ab2, scheme="ab2", level=a.level), a.progress)
+        w_ab2 = w_run * a.t_short / t_ab2
+        k = len(ab2["t"])
+        dp = np.abs(ab2["p"] - imp["p"][:k]).max()
+        dn = np.abs(ab2["n"] - imp["n"][:k]).max()
+        rows += [("AB2 0→%g wall [s]" % t_ab2, f"{w_run:.1f}"),
                  ("AB2 steps (Δt = 0.02 Ca l)", f"{stats(ab2)['steps']} (Δt = {stats(ab2)['dt']:.3e})")]
+        if t_ab2 < a.t_short:
+            rows += [("AB2 0→%g wall, scaled from 0→%g [s]" % (a.t_short, t_ab2), f"{w_ab2:.1f}")]
     rows += [("implicit 0→%g wall [s]" % a.t_short, f"{w_imp:.2f}"),
              ("implicit steps / evaluations / Jacobians", "{steps} / {evaluations} / {jacobians}".format(**stats(imp)))]
     if not a.skip_ab2:
         rows += [("speed-up AB2 / implicit", f"{w_ab2 / w_imp:.0f}"),
-                 ("max |p_AB2 − p_implicit| over [0, %g]" % a.t_short, f"{dp:.2e}"),
-                 ("max |n_AB2 − n_implicit| over [0, %g]" % a.t_short, f"{dn:.2e}")]
+                 ("max |p_AB2 − p_implicit| over [0, %g]" % t_ab2, f"{dp:.2e}"),
+                 ("max |n_AB2 − n_implicit| over [0, %g]" % t_ab2, f"{dn:.2e}")]
+        ref, _ = timed(headline(t_end=a.t_short, scheme="implicit", rtol=1e-6, atol=1e-8, level=a.level), a.progress)
+        rows += [("max |p_implicit − p_(rtol 1e-6)| over [0, %g]" % a.t_short, f"{np.abs(ref['p'] - imp['p']).max():.2e}"),
+                 ("max |n_implicit − n_(rtol 1e-6)| over [0, %g]" % a.t_short, f"{np.abs(ref['n'] - imp['n']).max():.2e}")]
     if a.t_long > 0:
         long, w_long = timed(headline(t_end=a.t_long, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
         s = stats(long)
