@@ -13,6 +13,7 @@ discretisation error that references.md lists for a plain discretisation.
 import numpy as np
 
 from bim_capsule.geometry import CapsuleShape, build_rest_mesh, nodal_areas
+from bim_capsule.geometry.metrics import cross_matrices
 from bim_capsule.stokes import mobility_matrix
 
 
@@ -27,10 +28,7 @@ def free_rigid_motion(x, faces, grad_u=None):
     A = nodal_areas(x, faces)
     xc = (A[:, None] * x).sum(0) / A.sum()
     r = x - xc
-    cross = np.zeros((n, 3, 3))                        # [r]× v = r × v
-    cross[:, 0, 1], cross[:, 0, 2] = -r[:, 2], r[:, 1]
-    cross[:, 1, 0], cross[:, 1, 2] = r[:, 2], -r[:, 0]
-    cross[:, 2, 0], cross[:, 2, 1] = -r[:, 1], r[:, 0]
+    cross = cross_matrices(r)                          # [r_i]× v = r_i × v
     S = np.zeros((3 * n + 6, 3 * n + 6))
     S[:3 * n, :3 * n] = M
     S[:3 * n, 3 * n:3 * n + 3] = -np.tile(np.eye(3), (n, 1))          # − U

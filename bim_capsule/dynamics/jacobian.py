@@ -14,6 +14,7 @@ edges apart can be perturbed together.
 import numpy as np
 import scipy.sparse as sp
 
+from ..geometry.metrics import cross_matrices
 from ..geometry.topology import edges
 
 
@@ -89,10 +90,7 @@ def rigid_mode_projector(x, w):
     r = x - xc
     Jm = np.einsum("i,ij,ik->jk", w, r, r)
     Jm = np.trace(Jm) * np.eye(3) - Jm
-    cross = np.zeros((n, 3, 3))                     # [r_i]×, so that [r]× v = r × v
-    cross[:, 0, 1], cross[:, 0, 2] = -r[:, 2], r[:, 1]
-    cross[:, 1, 0], cross[:, 1, 2] = r[:, 2], -r[:, 0]
-    cross[:, 2, 0], cross[:, 2, 1] = -r[:, 1], r[:, 0]
+    cross = cross_matrices(r)                          # [r_i]× v = r_i × v
     U = np.zeros((n, 3, 6))
     U[:, :, :3] = w[:, None, None] * np.eye(3)
     U[:, :, 3:] = -w[:, None, None] * cross          # w_i b × r_i = −w_i [r_i]× b

@@ -115,3 +115,12 @@ def taylor_deformation(x, faces):
     angle = float(np.arctan2(vec[1, 1], vec[0, 1]))
     angle = (angle + np.pi / 2) % np.pi - np.pi / 2
     return float((L - B) / (L + B)), angle
+
+
+def cross_matrices(v):
+    """Skew matrices [v_i]× (N, 3, 3) with [v]× w = v × w, for vectors v (N, 3)."""
+    c = np.zeros((len(v), 3, 3))
+    c[:, 0, 1], c[:, 0, 2] = -v[:, 2], v[:, 1]
+    c[:, 1, 0], c[:, 1, 2] = v[:, 2], -v[:, 0]
+    c[:, 2, 0], c[:, 2, 1] = -v[:, 1], v[:, 0]
+    return c
