@@ -2,18 +2,23 @@
 
     [fem]
     L = 10.0            # box half-width (units of c)
-    h_s = 0.08          # element size at the capsule
+    h_s = 0.05          # element size at the capsule (default: a/4, a the equatorial radius)
     h_far = 3.0         # largest element size (walls)
-    grading = 0.25      # h = min(h_far, h_s + grading·d)
+    grading = 0.25      # h = min(h_far, min(h_s, 2πR/N) + grading·d)
     order = 2           # geometry order (1 straight, 2 curved)
-    curvature = 40      # gmsh elements per 2π radius of curvature (0 = off)
+    curvature = 30      # N: elements per 2π radius of curvature R (0 = off)
     stl_level = 5       # icosphere level of the triangulation handed to gmsh
-    solver = "mumps"    # or "minres", "gmres"
-    factorization = "ldlt"
-    box_correction = true   # rigid: multipole far field on the walls
-    far_field = "exact"     # velocity: exact single-layer wall data, or "none"
+    solver = "mumps"    # or "minres", "gmres" (block preconditioner)
+    factorization = "ldlt"  # or "lu" (mumps)
+    rtol = 1e-10        # iterative solvers
+    max_it = 5000
+    box_correction = true   # rigid: Stokeslet + dipole far field on the walls
+    far_field = "exact"     # velocity: exact single-layer wall data, or "none" (u = u∞)
     xdmf = true             # write the FEM fields for ParaView
+    algorithm_2d = 5        # gmsh Mesh.Algorithm, Mesh.Algorithm3D
+    algorithm_3d = 1
 
+All keys are optional (the values above are the defaults, except h_s).
 Errors name the key ("fem.h_s must be in …").
 """
 from dataclasses import dataclass, field, fields

@@ -26,6 +26,7 @@ from .evaluate import evaluate
 from .farfield import single_layer_far
 from .mesh import MEMBRANE
 from .stokes import SolverParams, StokesBox, peak_memory_gb
+from .surface import ClosestPoint
 
 FAR_FIELDS = ("exact", "none")
 
@@ -53,38 +54,12 @@ def surface_quadrature(surface):
 def nodal_traction(x, faces, values):
     """Callable: the piecewise-linear interpolant of nodal values (N, 3) on the triangles (M, 3) of
     nodes x (N, 3), evaluated at the closest point of the triangulation to each query point."""
-    from scipy.spatial import cKDTree
-    x = np.asarray(x, dtype=float)
-    faces = np.asarray(faces, dtype=np.int64)
+    closest = ClosestPoint(x, faces)
     values = np.asarray(values, dtype=float)
-    a, b, c = x[faces[:, 0]], x[faces[:, 1]], x[faces[:, 2]]
-    tree = cKDTree((a + b + c) / 3.0)
-    k = min(8, len(faces))
 
     def f(q):
-        q = np.asarray(q, dtype=float)
-        _, cand = tree.query(q, k=k)
-        cand = cand.reshape(len(q), k)
-        best = np.full(len(q), np.inf)
-        out = np.zeros((len(q), 3))
-        for j in range(k):
-            t = cand[:, j]
-            e0, e1, d = b[t] - a[t], c[t] - a[t], q - a[t]
-            # barycentric coordinates of the projection on the triangle's plane, clamped
-            d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
-            d20, d21 = (d * e0).sum(1), (d * e1).sum(1)
-            den = d00 * d11 - d01 ** 2
-            v = (d11 * d20 - d01 * d21) / den
-            w = (d00 * d21 - d01 * d20) / den
-            lam = np.clip(np.column_stack([1 - v - w, v, w]), 0.0, None)
-            lam /= lam.sum(1, keepdims=True)
-            p = lam[:, :1] * a[t] + lam[:, 1:2] * b[t] + lam[:, 2:] * c[t]
-            dist = np.linalg.norm(q - p, axis=1)
-            better = dist < best
-            best[better] = dist[better]
-            fv = np.einsum("nk,nkj->nj", lam, values[faces[t]])
-            out[better] = fv[better]
-        return out
+        _, tri, lam = closest(q)
+        return np.einsum("nk,nkj->nj", lam, values[closest.faces[tri]])
     return f
 
 
@@ -125,6 +100,10 @@ class MembraneProblem:
         self.box, self.log = box, log
         self.stokes = StokesBox(box, solver_params or SolverParams(), log=log)
         self._quadrature = None
+
+    def close(self):
+        """Free the factorisation and matrices (the problem cannot be solved afterwards)."""
+        self.stokes.destroy()
 
     def wall_data(self, traction, background, far_field):
         """Callable wall velocity: u∞ (far_field "none") or u∞ + single layer of Δf ("exact")."""
@@ -175,5 +154,8 @@ class MembraneProblem:
 def membrane_velocity(box, traction, points, background=fluid_at_rest, far_field="exact",
                       solver_params=None, compare_box=True, log=print, keep_fields=False):
     """One-shot problem (a): MembraneProblem(box).velocity(traction, points, …) (see there)."""
-    return MembraneProblem(box, solver_params, log).velocity(traction, points, background, far_field,
-                                                           compare_box, keep_fields)
+    prob = MembraneProblem(box, solver_params, log)
+    res = prob.velocity(traction, points, background, far_field, compare_box, keep_fields)
+    if not keep_fields:
+        prob.close()
+    return res

@@ -6,7 +6,8 @@ Two variants (issue 5):
               fluid (problem (a), prescribed traction jump).
 The capsule surface is handed to gmsh as a fine triangulation, reclassified and reparametrised
 (gmsh's classifySurfaces/createGeometry), and remeshed with the graded size field
-h(d) = min(h_far, h_s + g·d) of the distance d to the surface. With geometry order 2 the mesh is
+h = min(h_far, min(h_s, 2πR/N) + g·d), d the distance to the surface and R the smaller principal
+radius of curvature (analytic; it refines the slender tips). With geometry order 2 the mesh is
 made quadratic (tet10) and every node on the capsule surface, vertices and edge midpoints, is then
 moved onto the exact analytic surface (surface.snap): curved, isoparametric geometry.
 
@@ -96,6 +97,49 @@ def _tet_quality(p, tets):
     return 12.0 * (3.0 * vol) ** (2.0 / 3.0) / l2
 
 
+# gmsh's tet10 node order: vertices 0–3, then the midpoints of these edges
+GMSH_TET10_EDGES = ((0, 1), (1, 2), (2, 0), (3, 0), (3, 2), (3, 1))
+# reference points where the Jacobian of a tet10 is checked: its 10 nodes and the centroid
+_CHECK_POINTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.5, 0, 0], [0.5, 0.5, 0], [0, 0.5, 0],
+                          [0, 0, 0.5], [0, 0.5, 0.5], [0.5, 0, 0.5], [0.25, 0.25, 0.25]], dtype=float)
+
+
+def _inverted_tets(model, tet_type, volumes):
+    """Element tags of the curved tetrahedra whose Jacobian changes sign (or vanishes) inside."""
+    bad = []
+    for v in volumes:
+        tags = model.mesh.getElementsByType(tet_type, v)[0]
+        _, det, _ = model.mesh.getJacobians(tet_type, _CHECK_POINTS.ravel(), v)
+        det = np.asarray(det).reshape(len(tags), len(_CHECK_POINTS))
+        ratio = det.min(axis=1) / np.abs(det).max(axis=1)
+        bad.append(tags[ratio <= 1e-3])
+    return np.concatenate(bad) if bad else np.zeros(0, dtype=np.int64)
+
+
+def _straighten_inverted(model, params, volumes, pts, on_surface, rounds=6):
+    """Make every tet10 valid whose Jacobian changes sign: first put its interior edge nodes at
+    the chord midpoints (the capsule stays exact), and only if that is not enough its capsule
+    edges too. Returns (cells straightened, inverted cells left)."""
+    if params.order != 2:
+        return 0, 0
+    tet_type = model.mesh.getElementType("tetrahedron", 2)
+    done = 0
+    for k in range(rounds):
+        bad = _inverted_tets(model, tet_type, volumes)
+        if len(bad) == 0:
+            break
+        keep_surface = k < rounds // 2
+        for tag in bad:
+            nodes = np.asarray(model.mesh.getElement(int(tag))[1], dtype=np.int64)
+            for (i, j), m in zip(GMSH_TET10_EDGES, nodes[4:]):
+                if keep_surface and m in on_surface:
+                    continue
+                pts[m] = 0.5 * (pts[nodes[i]] + pts[nodes[j]])
+                model.mesh.setNode(int(m), pts[m].tolist(), [])
+        done += len(bad)
+    return done, int(len(_inverted_tets(model, tet_type, volumes)))
+
+
 def _add_box(g, L):
     """Six plane faces of [−L, L]³ in the built-in kernel; returns their surface tags."""
     pts = {(i, j, k): g.addPoint((2 * i - 1) * L, (2 * j - 1) * L, (2 * k - 1) * L)
@@ -119,7 +163,7 @@ def _add_box(g, L):
 
 
 def _build_gmsh_model(gmsh, surface, params: MeshParams, variant: str):
-    """Populate gmsh.model with the meshed box; returns the capsule surface tags and statistics."""
+    """Populate gmsh.model with the meshed box (rank 0); returns the mesh statistics (dict)."""
     x, faces = surface.triangulation()
     extent = np.abs(x).max()
     if params.L < 1.2 * extent + params.h_s:
@@ -146,7 +190,7 @@ def _build_gmsh_model(gmsh, surface, params: MeshParams, variant: str):
         model.addPhysicalGroup(3, [inside], INSIDE)
     model.addPhysicalGroup(2, walls, WALLS)
     model.addPhysicalGroup(2, capsule, MEMBRANE)
-    # 3. size field h = min(h_far, h_s + g d), d = distance to the capsule surface
+    # 3. size field h = min(h_far, h_surface + g d), d = distance to the capsule surface
     dist = model.mesh.field.add("Distance")
     model.mesh.field.setNumbers(dist, "FacesList", capsule)
     # the surface size h_s, refined to 2π R/N where the analytic radius of curvature R is small
@@ -167,29 +211,41 @@ def _build_gmsh_model(gmsh, surface, params: MeshParams, variant: str):
     model.mesh.generate(3)
     if params.order == 2:
         model.mesh.setOrder(2)
-    # 4. nodes on the capsule (vertices and edge midpoints) onto the exact surface
-    moved = 0.0
-    seen = set()
-    for tag in capsule:
-        ntags, coords, _ = model.mesh.getNodes(2, tag, includeBoundary=True)
-        keep = np.array([t not in seen for t in ntags], dtype=bool)
-        ntags, coords = ntags[keep], coords.reshape(-1, 3)[keep]
-        seen.update(int(t) for t in ntags)
-        snapped = surface.snap(coords)
-        moved = max(moved, float(np.abs(snapped - coords).max(initial=0.0)))
-        for t, c in zip(ntags, snapped):
-            model.mesh.setNode(int(t), c.tolist(), [])
-    # 5. statistics
-    stats = {"capsule_nodes_moved_max": moved}
+    # 4. capsule nodes onto the exact surface: vertices snapped, each edge's midpoint node put at
+    #    the snapped chord midpoint (gmsh's own placement on the reparametrised triangulation can
+    #    be far off); tetrahedra that are still inverted are straightened
+    tri_type = model.mesh.getElementType("triangle", params.order)
+    tris = np.concatenate([model.mesh.getElementsByType(tri_type, t)[1] for t in capsule])
+    tris = tris.reshape(-1, 3 * params.order).astype(np.int64)
     ntags, coords, _ = model.mesh.getNodes()
     pts = np.zeros((int(ntags.max()) + 1, 3))
     pts[ntags] = coords.reshape(-1, 3)
+    vert = np.unique(tris[:, :3])
+    snapped = surface.snap(pts[vert])
+    moved = float(np.abs(snapped - pts[vert]).max(initial=0.0))
+    pts[vert] = snapped
+    if params.order == 2:
+        mids = tris[:, 3:].ravel()
+        ends = tris[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        new = surface.snap(0.5 * (pts[ends[:, 0]] + pts[ends[:, 1]]))
+        moved = max(moved, float(np.abs(new - pts[mids]).max(initial=0.0)))
+        pts[mids] = new
+        vert = np.concatenate([vert, mids])
+    vert = np.unique(vert)
+    for t in vert:
+        model.mesh.setNode(int(t), pts[t].tolist(), [])
+    straightened, inverted = _straighten_inverted(model, params, [outside] + ([inside] if inside else []), pts,
+                                                  set(vert.tolist()))
+    off_surface = float(np.abs(surface.snap(pts[vert]) - pts[vert]).max(axis=1).max(initial=0.0))
+    n_off = int((np.abs(surface.snap(pts[vert]) - pts[vert]).max(axis=1) > 1e-12).sum())
+    # 5. statistics
+    stats = {"capsule_nodes_moved_max": moved, "straightened_cells": straightened, "inverted_cells": inverted,
+             "capsule_nodes_off_surface": n_off, "capsule_off_surface_max": off_surface,
+             "capsule_nodes": int(len(vert))}
     tet_type = model.mesh.getElementType("tetrahedron", params.order)
-    tri_type = model.mesh.getElementType("triangle", params.order)
     tets = np.concatenate([model.mesh.getElementsByType(tet_type, v)[1] for v in ([outside] + ([inside] if inside else []))])
-    tets = tets.reshape(-1, 4 if params.order == 1 else 10)[:, :4]
-    tris = np.concatenate([model.mesh.getElementsByType(tri_type, t)[1] for t in capsule])
-    tris = tris.reshape(-1, 3 if params.order == 1 else 6)[:, :3]
+    tets = tets.reshape(-1, 4 if params.order == 1 else 10)[:, :4].astype(np.int64)
+    tris = tris[:, :3]
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     elen = np.linalg.norm(pts[edges[:, 0]] - pts[edges[:, 1]], axis=1)
     q = _tet_quality(pts, tets)
@@ -235,7 +291,10 @@ def build_box_mesh(surface, params: MeshParams = MeshParams(), variant: str = "h
             f"order={params.order}: {stats['tetrahedra']} tets, {stats['nodes']} nodes, "
             f"{stats['capsule_triangles']} capsule triangles (edge {stats['capsule_edge_min']:.3g}"
             f"…{stats['capsule_edge_max']:.3g}), quality min {stats['quality_min']:.3f} "
-            f"mean {stats['quality_mean']:.3f}, snapped ≤ {stats['capsule_nodes_moved_max']:.1e}, "
+            f"mean {stats['quality_mean']:.3f}, capsule nodes moved ≤ {stats['capsule_nodes_moved_max']:.1e}, "
+            f"{stats['straightened_cells']} cells straightened ({stats['capsule_nodes_off_surface']} of "
+            f"{stats['capsule_nodes']} capsule nodes left off the surface, ≤ {stats['capsule_off_surface_max']:.1e}), "
+            f"{stats['inverted_cells']} inverted, "
             f"{stats['mesh_seconds']:.1f} s")
     return BoxMesh(mesh=mesh, cell_tags=cell_tags, facet_tags=facet_tags, variant=variant,
                    params=params, surface=surface, stats=stats)

@@ -230,6 +230,10 @@ def rigid_resistance(box, solver_params=None, box_correction=True, log=print, ke
                 wh.x.scatter_forward()
             fields.append((problems[p][0], wh))
         stats["stokes"], stats["fields"] = st, fields
+    else:
+        st.destroy()
+        for gl in g:
+            gl.destroy()
     if log is not None and st.comm.rank == 0:
         log(f"rigid: {n_solves} solves in {solve_seconds:.1f} s, total {stats['total_seconds']:.1f} s, "
             f"peak memory {stats['peak_memory_gb']:.2f} GB")

@@ -71,8 +71,18 @@ class SolverParams:
 
 
 def peak_memory_gb(comm=MPI.COMM_WORLD) -> float:
-    """Peak resident memory (GB) of this process, summed over the ranks of `comm` (getrusage)."""
+    """Peak resident memory (GB) of this process, summed over the ranks of `comm`.
+
+    resource.getrusage's ru_maxrss, except that on Linux the high-water mark of the process's
+    own address space (VmHWM in /proc/self/status) is preferred: ru_maxrss also keeps the peak
+    of whatever the process was before execve (e.g. a large parent that forked it).
+    """
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    try:
+        with open("/proc/self/status") as fh:
+            kb = next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:"))
+    except (OSError, StopIteration, ValueError):
+        pass
     return comm.allreduce(kb, op=MPI.SUM) / 1024.0 ** 2
 
 
@@ -280,6 +290,14 @@ class StokesBox:
         self.last_iterations = self.ksp.getIterationNumber()
         wh.x.scatter_forward()
         return wh
+
+    def destroy(self):
+        """Free the PETSc objects (factorisation, matrices, work vector) now, not at garbage collection."""
+        for name in ("ksp", "A", "P", "b"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.destroy()
+                setattr(self, name, None)
 
     def full_matrix(self):
         """The assembled matrix of a without boundary conditions (for residual functionals)."""

@@ -144,6 +144,46 @@ class AnalyticSurface:
         return f"{s.shape}{extra} (alpha={self.alpha:.4g}, beta={self.beta:.4g})"
 
 
+class ClosestPoint:
+    """Closest points on a triangulation (nodes x (N, 3), faces (M, 3)) to query points.
+
+    Candidates are the k triangles with the nearest centroids; on each, the projection onto its
+    plane with clamped barycentric coordinates. Returns, per query, the point, the triangle and
+    its barycentric weights (exact for points on or near the triangles).
+    """
+
+    def __init__(self, x, faces, k=8):
+        from scipy.spatial import cKDTree
+        self.x = np.asarray(x, dtype=float)
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.corners = [self.x[self.faces[:, i]] for i in range(3)]
+        self.tree = cKDTree(sum(self.corners) / 3.0)
+        self.k = min(k, len(self.faces))
+
+    def __call__(self, q):
+        q = np.asarray(q, dtype=float)
+        a, b, c = self.corners
+        _, cand = self.tree.query(q, k=self.k)
+        cand = cand.reshape(len(q), self.k)
+        best = np.full(len(q), np.inf)
+        point, tri, lam_best = np.zeros_like(q), np.zeros(len(q), dtype=np.int64), np.zeros((len(q), 3))
+        for j in range(self.k):
+            t = cand[:, j]
+            e0, e1, d = b[t] - a[t], c[t] - a[t], q - a[t]
+            d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+            d20, d21 = (d * e0).sum(1), (d * e1).sum(1)
+            den = d00 * d11 - d01 ** 2
+            v = (d11 * d20 - d01 * d21) / den
+            w = (d00 * d21 - d01 * d20) / den
+            lam = np.clip(np.column_stack([1 - v - w, v, w]), 0.0, None)
+            lam /= lam.sum(1, keepdims=True)
+            p = lam[:, :1] * a[t] + lam[:, 1:2] * b[t] + lam[:, 2:] * c[t]
+            dist = np.linalg.norm(q - p, axis=1)
+            better = dist < best
+            best[better], point[better], tri[better], lam_best[better] = dist[better], p[better], t[better], lam[better]
+        return point, tri, lam_best
+
+
 @dataclass(frozen=True)
 class TriangulatedSurface:
     """A closed, outward-oriented triangulation used as the surface itself (flat triangles).
@@ -181,5 +221,7 @@ class TriangulatedSurface:
         return self.points, self.faces
 
     def snap(self, x):
-        """Nodes meshed on the flat triangles already lie on this surface: returned unchanged."""
-        return np.asarray(x, dtype=float)
+        """Closest points (N, 3) on the flat triangles (edge midpoints of the FEM mesh go there)."""
+        if "_closest" not in self.__dict__:
+            object.__setattr__(self, "_closest", ClosestPoint(self.points, self.faces))
+        return self._closest(x)[0]

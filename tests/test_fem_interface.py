@@ -53,6 +53,7 @@ def test_sphere_single_layer_cases_within_one_percent():
         if name == "translate":                  # u∞ on the walls instead: O(a/L) box error
             box_err = np.linalg.norm(res.velocity_box - exact(pts), axis=1).max() / np.linalg.norm(U)
             assert box_err > 0.1
+    prob.close()
 
 
 def test_nodal_traction_interpolates_linear_fields():
@@ -77,6 +78,7 @@ def test_spheroid_translation_traction_r2():
         res = prob.velocity(_ellipsoid_translation_traction(2.0, Uvec), pts, compare_box=False)
         err = np.linalg.norm(res.velocity - Uvec, axis=1).max()
         assert err < 0.01, err
+    prob.close()
 
 
 @pytest.mark.slow
@@ -88,9 +90,11 @@ def test_sphere_single_layer_fine_and_spheroid_r48():
         res = prob.velocity(traction, pts, compare_box=False)
         err = np.linalg.norm(res.velocity - exact(pts), axis=1).max() / np.linalg.norm(scale)
         assert err < (5e-4 if name == "normal" else 3e-3), (name, err)
+    prob.close()
     shape = CapsuleShape("prolate", 4.8, level=3)
     prob, _ = _problem(shape, L=8.0, h_s=0.06, h_far=2.5, curvature=30)
     pts = build_rest_mesh(shape).x
     for Uvec in (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])):
         res = prob.velocity(_ellipsoid_translation_traction(4.8, Uvec), pts, compare_box=False)
         assert np.linalg.norm(res.velocity - Uvec, axis=1).max() < 0.01
+    prob.close()

@@ -25,11 +25,22 @@ def test_interface_mesh_of_a_curved_capsule_is_curved_and_tagged():
                          log=None)
     assert box.stats["geometry_order"] == 2 and box.stats["tetrahedra"] > 1000
     assert box.stats["quality_min"] > 0.05
+    assert box.stats["inverted_cells"] == 0
+    # every curved cell has a positive Jacobian at its nodes and centroid (dolfinx side)
+    from fem_capsule.compat import geometry_dofmap
+    from fem_capsule.evaluate import p2_basis
+    X = box.mesh.geometry.x[geometry_dofmap(box.mesh)]
+    ref = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0.25, 0.25, 0.25], [0.5, 0.5, 0], [0, 0.5, 0.5]])
+    dets = np.array([np.linalg.det(np.einsum("nki,nkj->nij", X, p2_basis(np.tile(r, (len(X), 1)))[1])) for r in ref])
+    assert (np.sign(dets) == np.sign(dets[4])).all()
     cells = {m: len(box.cell_tags.find(m)) for m in (OUTSIDE, INSIDE)}
     assert cells[OUTSIDE] > cells[INSIDE] > 100
-    # every node on the membrane (vertices and edge midpoints) is on the exact surface
+    # the nodes on the membrane (vertices and edge midpoints) are on the exact surface, except
+    # the few edges of cells that had to be straightened to keep every Jacobian positive
     x = _dof_points_on(box, MEMBRANE, 2)
-    assert np.abs(surf.snap(x) - x).max() < 1e-12
+    off = np.abs(surf.snap(x) - x).max(axis=1)
+    assert (off > 1e-12).sum() == box.stats["capsule_nodes_off_surface"] <= 0.02 * len(x)
+    assert off.max() < 0.02
     # and the wall nodes are on the box
     w = _dof_points_on(box, WALLS, 2)
     assert np.allclose(np.abs(w).max(axis=1), 4.0)

@@ -74,17 +74,35 @@ def test_iterative_solver_matches_direct():
         assert 1 < iterative.last_iterations < 1000
 
 
+RUN_DEFAULT = """
+import json, sys, time
+import numpy as np
+from bim_capsule.geometry import CapsuleShape
+from fem_capsule import AnalyticSurface, MeshParams, build_box_mesh, rigid_resistance
+t0 = time.perf_counter()
+box = build_box_mesh(AnalyticSurface(CapsuleShape("prolate", float(sys.argv[1]))), MeshParams(), log=None)
+res = rigid_resistance(box, log=None)
+print("RESULT", json.dumps({"functions": res.functions, "n_dofs": res.n_dofs,
+      "seconds": time.perf_counter() - t0, "peak_memory_gb": res.stats["peak_memory_gb"]}))
+"""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("r", [2.0, 4.8])
 def test_spheroid_resistance_to_half_a_percent(r):
-    """The default mesh (L = 10, h_s = a/4, N = 30, h_far = 3): all six functions within 0.5 %."""
-    res = _rigid(CapsuleShape("prolate", r))
+    """The default mesh (L = 10, h_s = a/4, N = 30, h_far = 3): all six functions within 0.5 %,
+    in a fresh process so that its time and peak memory are its own."""
+    import json
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", RUN_DEFAULT, str(r)], capture_output=True, text=True, timeout=1800)
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")][-1][7:])
     exact = prolate_resistance_functions(r)
     for k in FUNCTIONS:
-        assert res.functions[k] == pytest.approx(exact[k], rel=5e-3), k
-    print(f"r = {r}: {res.n_dofs} DOFs, {res.stats['total_seconds']:.1f} s, "
-          f"peak memory {res.stats['peak_memory_gb']:.2f} GB")
-    assert res.stats["peak_memory_gb"] < 10.0
+        assert res["functions"][k] == pytest.approx(exact[k], rel=5e-3), k
+    print(f"r = {r}: {res['n_dofs']} DOFs, {res['seconds']:.1f} s, peak memory {res['peak_memory_gb']:.2f} GB")
+    assert res["peak_memory_gb"] < 10.0
 
 
 @pytest.mark.slow

@@ -49,6 +49,11 @@ def test_snap_lands_on_the_exact_surface(shape):
 def test_triangulated_surface_validation():
     xs, faces = icosphere(1)
     s = TriangulatedSurface(xs, faces)
-    assert np.array_equal(s.snap(xs), xs)
+    assert np.allclose(s.snap(xs), xs)
+    tri = xs[faces[:5]]
+    cen = tri.mean(axis=1)
+    nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    q = cen + 0.05 * nrm / np.linalg.norm(nrm, axis=1, keepdims=True)    # off the triangles
+    assert np.allclose(s.snap(q), cen)                                     # back onto them
     with pytest.raises(ValueError):
         TriangulatedSurface(xs, faces + len(xs))
