@@ -7,7 +7,7 @@
    AB2 at Δt = 0.02 Ca l and the implicit scheme; wall times, ratio, max |Δp| and max |Δn|.
 2. The implicit scheme 0 → t_long (2000): wall time, steps, rejected steps, velocity evaluations,
    Jacobian builds, LU factorisations, relative volume drift.
-3. Halving rtol: |p(t) − p_{rtol/2}(t)| at t = t_cmp (200).
+3. Halving rtol (atol kept at its default): |p(t) − p_{rtol/2}(t)| at t = t_cmp (200).
 Both schemes use the same model (volume correction included), so the differences are the
 integrators' alone.
 """
@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from bim_capsule.dynamics.simulation import simulate
-from bim_capsule.io.config import parse_config
+from bim_capsule.io.config import RunParams, parse_config
 
 
 def headline(**run):
@@ -43,7 +43,7 @@ def main(argv=None):
     ap.add_argument("--t-short", type=float, default=10.0)
     ap.add_argument("--t-long", type=float, default=2000.0)
     ap.add_argument("--t-cmp", type=float, default=200.0)
-    ap.add_argument("--rtol", type=float, default=1e-4)
+    ap.add_argument("--rtol", type=float, default=RunParams.rtol, help="(default: run.rtol's default, %(default)g)")
     ap.add_argument("--level", type=int, default=2)
     ap.add_argument("--t-ab2", type=float, default=None,
                     help="run AB2 only over [0, T_AB2] and scale its wall time to t_short (its cost per "

@@ -15,7 +15,7 @@ def small_config(**run):
     raw = {"capsule": {"shape": "prolate", "r_p": 2.0, "level": 1},
            "membrane": {"Ca": 0.1, "law": "skalak"},
            "initial": {"alpha": 0.2, "beta": 1.0},
-           "run": {"t_end": 0.04, "output_every": 0.005, "snapshot_every": 0.02, **run}}
+           "run": {"t_end": 0.04, "output_every": 0.005, "snapshot_every": 0.02, "scheme": "ab2", **run}}
     return parse_config(raw)
 
 

@@ -45,7 +45,7 @@ class RosenbrockW:
     """
     name = "implicit"
 
-    def __init__(self, velocity, jacobian, rtol=1e-4, atol=1e-6, dt0=1e-3, dt_max=0.5,
+    def __init__(self, velocity, jacobian, rtol=2.5e-5, atol=2.5e-7, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0)):
         self.velocity, self.jacobian = velocity, jacobian
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)

@@ -40,23 +40,25 @@ class RunParams:
     """Time integration and output (times in units of 1/γ̇).
 
     t_end            : final time γ̇t
-    scheme           : "ab2" (the study's Adams–Bashforth, Δt = step_factor·Ca·l_min) or "implicit"
+    scheme           : "implicit" (ROS34PW2, adaptive; the default) or "ab2" (the study's
+                       Adams–Bashforth, Δt = step_factor·Ca·l_min, its reference scheme)
     output_every     : interval of the observables (t, p, n, com, volume, area, energy)
     snapshot_every   : interval of the node positions
     step_factor      : AB2 step factor (the study's 0.02)
-    rtol, atol       : error tolerances of the implicit integrator
+    rtol, atol       : error tolerances of the implicit integrator (defaults: halving them moves p
+                       of the headline case at γ̇t = 200 by 7e-4, benchmarks/bench_stiff.py)
     dt_max           : largest step of the implicit integrator
     checkpoint_every : wall-clock seconds between checkpoints
     max_volume_change: relative volume change that stops the run as unstable
     volume_correction: hold the enclosed volume at its rest value (dynamics/model.py), default on
     """
     t_end: float = 10.0
-    scheme: str = "ab2"
+    scheme: str = "implicit"
     output_every: float = 0.05
     snapshot_every: float = 5.0
     step_factor: float = 0.02
-    rtol: float = 1e-4
-    atol: float = 1e-6
+    rtol: float = 2.5e-5
+    atol: float = 2.5e-7
     dt_max: float = 0.5
     checkpoint_every: float = 60.0
     max_volume_change: float = 0.05
