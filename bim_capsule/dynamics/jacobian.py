@@ -107,7 +107,7 @@ def velocity_jacobian(model, x, colors, support):
     mem = model.membrane
     K_in, K_b = force_jacobian(mem.local_force_parts, x, colors, support)
     D = model.disturbance_matrix(x)
-    J = D @ (K_in + K_b).toarray()
+    J = np.asarray(((K_in + K_b).T @ D.T).T)           # D·K with K sparse: O(N·nnz), not O(N³)
     if mem.balance_bending and mem.params.kappa_b > 0:
         from ..membrane.bending import mixed_voronoi_areas
         U, V = rigid_mode_projector(x, mixed_voronoi_areas(x, model.faces))
