@@ -13,7 +13,7 @@ import json
 import os
 import sys
 
-from bim_capsule.io.atomic import write_json_atomic  # noqa: F401  (also used by study.py)
+from bim_capsule.io.atomic import write_json_atomic
 
 TRAJECTORY = "trajectory.h5"
 

@@ -6,7 +6,7 @@
     capsule study list   [--studies DIR] [--results DIR] [--cost-per-unit S]
     capsule study report [--studies DIR] [--results DIR]
 
-NAME is a study id (studies/NAME.toml, see comparisons/study.py) or the path of a study file.
+NAME is a study id (studies/NAME.toml, see comparisons/study/spec.py) or the path of a study file.
 Exit status: 0 done, 2 bad input (study file, --set, --cases, a folder holding another
 configuration), 3 some case went unstable or failed (the others are done; see report.md),
 130 interrupted (rerun the same command: every case resumes from its last checkpoint).

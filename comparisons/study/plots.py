@@ -1,0 +1,125 @@
+"""Study-level figures: the C_eff/ℓ_eff maps, the convergence of the fit over blocks, the overview of
+all cases, into results/NAME/figures/."""
+import os
+
+
+def _key_value(s, key):
+    _, k = key.split(".")
+    return s.get(k) if k in s else None
+
+
+def plot_map(rows, x_key, group_key, stem):
+    """C_eff, C_b,eff and ℓ_eff against x_key, one line per value of group_key (PNG + PDF).
+
+    Hollow markers: not converged (convergence check). Tumbling (C_eff = ∞) shows in C_b only.
+    """
+    from matplotlib.figure import Figure
+    from ..figures import _save
+    data = [s for _, s, _ in rows if s]
+    groups = sorted({_key_value(s, group_key) for s in data if _key_value(s, group_key) is not None})
+    fig = Figure(figsize=(13, 4))
+    axes = [fig.add_subplot(1, 3, i + 1) for i in range(3)]
+    for g in groups:
+        pts = sorted((s for s in data if _key_value(s, group_key) == g), key=lambda s: _key_value(s, x_key))
+        xs = [_key_value(s, x_key) for s in pts]
+        for ax, k, ek in zip(axes, ("C_eff", "C_b_eff", "l_eff"), ("C_eff_err", None, "l_eff_err")):
+            ys = [s.get(k) if (k == "C_b_eff" or s.get("fit_success")) else None for s in pts]
+            xv = [x for x, y in zip(xs, ys) if y is not None]
+            yv = [y for y in ys if y is not None]
+            ev = [(s.get(ek) or 0.0) if ek else 0.0 for s, y in zip(pts, ys) if y is not None]
+            conv = [bool((s.get("convergence") or {}).get("converged")) for s, y in zip(pts, ys) if y is not None]
+            if not xv:
+                continue
+            line = ax.errorbar(xv, yv, yerr=ev, fmt="-", lw=1, capsize=2, label=f"{group_key.split('.')[1]} = {g:g}")
+            col = line[0].get_color()
+            ax.scatter(xv, yv, s=22, zorder=3, facecolors=[col if c else "white" for c in conv], edgecolors=col)
+    for ax, lab in zip(axes, ("C_eff", "C_b,eff = C_eff/(1 + C_eff)", "ℓ_eff")):
+        ax.set_xlabel(x_key.split(".")[1])
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    if any(s.get("C_eff") for s in data if s.get("fit_success")):
+        if all(s["C_eff"] > 0 for s in data if s.get("fit_success") and s.get("C_eff") is not None):
+            axes[0].set_yscale("log")
+    axes[1].set_ylim(-0.02, 1.02)
+    if any(ax.get_legend_handles_labels()[0] for ax in axes):
+        next(ax for ax in axes if ax.get_legend_handles_labels()[0]).legend(fontsize=7, loc="best")
+    fig.suptitle(f"C_eff and ℓ_eff against {x_key.split('.')[1]} (hollow: not converged)")
+    return _save(fig, stem)
+
+
+def plot_convergence(rows, stem):
+    """C_eff and ℓ_eff of each case over the successive blocks of its window (PNG + PDF)."""
+    from matplotlib.figure import Figure
+    from ..figures import _save
+    fig = Figure(figsize=(11, 4))
+    a1, a2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    n = 0
+    for c, s, _ in rows:
+        blocks = ((s or {}).get("convergence") or {}).get("blocks") or []
+        pts = [(0.5 * (b["t0"] + b["t1"]), b.get("C_eff"), b.get("l_eff")) for b in blocks if b.get("fit_success")]
+        if not pts:
+            continue
+        n += 1
+        t, C, l = zip(*pts)
+        a1.plot(t, C, ".-", lw=0.8, label=c.name)
+        a2.plot(t, l, ".-", lw=0.8, label=c.name)
+    a1.set_ylabel("C_eff of the block")
+    a2.set_ylabel("ℓ_eff of the block")
+    for ax in (a1, a2):
+        ax.set_xlabel("block centre γ̇t")
+        ax.grid(alpha=0.3)
+    if 0 < n <= 12:
+        a2.legend(fontsize=7, loc="best")
+    fig.suptitle("Convergence: the Jeffery fit over successive blocks of the window")
+    return _save(fig, stem)
+
+
+def plot_overview(case_dirs, stem, max_points=5000):
+    """Folded θ(t), y_cm(t) and z_cm(t) of several cases together (PNG + PDF)."""
+    import numpy as np
+    from matplotlib.figure import Figure
+    from bim_capsule.io.trajectory import read_trajectory
+    from .. import orbits
+    from ..figures import _save, _thin
+    fig = Figure(figsize=(10, 8))
+    axes = [fig.add_subplot(3, 1, i + 1) for i in range(3)]
+    for name, d in case_dirs:
+        path = os.path.join(d, "trajectory.h5")
+        if not os.path.isfile(path):
+            continue
+        tr = read_trajectory(path)
+        t = np.asarray(tr["t"], float)
+        k = _thin(len(t), max_points)
+        th = orbits.fold_theta(orbits.jeffery_angles(tr["p"])[0])
+        axes[0].plot(t[k], th[k], lw=0.7, label=name)
+        axes[1].plot(t[k], tr["com"][k, 1], lw=0.8, label=name)
+        axes[2].plot(t[k], tr["com"][k, 2], lw=0.8, label=name)
+    for ax, lab in zip(axes, ("θ folded onto [0, π/2]", "y_cm / c", "z_cm / c")):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[2].set_xlabel("γ̇t")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle("All cases: θ(t), y_cm(t), z_cm(t)")
+    return _save(fig, stem)
+
+
+def study_figures(study, rows, results_dir, runs_dir):
+    """The study-level figures into results_dir/NAME/figures/; returns {name: [png, pdf]}."""
+    folder = os.path.join(results_dir, study.name, "figures")
+    out = {}
+    analysed = [r for r in rows if r[1]]
+    if not analysed:
+        return out
+    if study.report.map:
+        x, g = study.report.map
+        out[f"map_{x.split('.')[1]}"] = plot_map(rows, x, g, os.path.join(folder, f"map_vs_{x.split('.')[1]}"))
+        out[f"map_{g.split('.')[1]}"] = plot_map(rows, g, x, os.path.join(folder, f"map_vs_{g.split('.')[1]}"))
+    if any(len(bl := (((s or {}).get("convergence") or {}).get("blocks") or [])) > 1
+           and any(b.get("fit_success") for b in bl) for _, s, _ in rows):
+        out["convergence"] = plot_convergence(rows, os.path.join(folder, "convergence"))
+    show = study.report.overview if study.report.overview is not None else 2 <= len(study.cases) <= 8
+    if show:
+        dirs = [(c.name, os.path.join(runs_dir, study.name, c.name)) for c, s, _ in rows if s]
+        out["overview"] = plot_overview(dirs, os.path.join(folder, "overview"))
+    return out

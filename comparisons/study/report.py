@@ -1,0 +1,100 @@
+"""A study's outputs from its cases' analysis files: results/NAME/study.json, its figures and
+report.md."""
+import json
+import os
+
+from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
+
+from .plots import study_figures
+from .state import _now, read_json
+from .tables import convergence_table, observations, sensitivity_table, summary_table
+
+
+def study_rows(study, results_dir):
+    """Per case of the study: (Case, analysis summary or None, case.json or None), in order."""
+    base = os.path.join(results_dir, study.name)
+    return [(c, read_json(os.path.join(base, c.name, "analysis.json")),
+             read_json(os.path.join(base, c.name, "case.json"))) for c in study.cases]
+
+
+def study_command(study, sets=None):
+    """The command that (re)generates a study's results."""
+    cmd = f"capsule study {study.name}"
+    for k, v in (sets or {}).items():
+        cmd += f" --set {k}={json.dumps(v) if isinstance(v, str) else v}"
+    return cmd
+
+
+def render_study_report(study, rows, figures, command, wall_s=None, generated=None):
+    """report.md of a study (markdown text); numbers from the analysis files, paths relative."""
+    L = [f"# {study.title}", "", f"Study `{study.name}` ({os.path.basename(study.path)}). {study.description}", ""]
+    if study.reproduces:
+        L += [f"Reproduces: {study.reproduces}.", ""]
+    if study.notes:
+        L += [study.notes, ""]
+    L += [f"Regenerate: `{command}` (resumes; finished cases are kept), then `capsule study report`.", "",
+          f"Analysis window: {study.analysis.describe()} (γ̇t); {study.analysis.bins} φ bins; convergence "
+          f"over {study.analysis.blocks} blocks, tolerance {study.analysis.tol:.0%}"
+          + (f"; unconverged runs extended by {study.analysis.extend_by:g} up to γ̇t = {study.analysis.t_max:g}"
+             if study.analysis.extend_by else "") + ".", "",
+          f"Generated {generated or _now()}" + (f"; this call took {wall_s:.0f} s of wall time" if wall_s else "")
+          + ". Every number is read from the cases' analysis.json.", "",
+          "## Summary", "", summary_table(rows), ""]
+    if study.report.reference:
+        L += ["## Sensitivity", "", f"Each case against `{study.report.reference}`:", "",
+              sensitivity_table(rows, study.report.reference), ""]
+    ct = convergence_table(rows)
+    if ct:
+        L += ["## Convergence of C_eff", "",
+              "The window's samples are split into successive equal blocks and the Jeffery orbit "
+              "is fitted in each; the window is long enough when the last two blocks agree.", "", ct, ""]
+    if figures:
+        L += ["## Study figures", ""]
+        for name, paths in figures.items():
+            L += [f"![{name}]({paths[0]})", ""]
+    L += ["## Cases", ""]
+    for c, s, info in rows:
+        L += [f"### {c.name}" + (f" — {c.label}" if c.label else ""), ""]
+        if c.overrides:
+            L += ["Overrides: " + ", ".join(f"`{k} = {v}`" for k, v in c.overrides.items()), ""]
+        if s is None:
+            L += [f"Not analysed ({(info or {}).get('status', 'not run')}).", ""]
+            continue
+        L += [f"- {o}" for o in observations(s)] + [""]
+        for f in study.report.figures:
+            p = (s.get("figures") or {}).get(f)
+            if p:
+                L += [f"![{c.name} {f}]({c.name}/{p[0]})", ""]
+    return "\n".join(L) + "\n"
+
+
+def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=True, runs_dir=None, sets=None,
+                        command=None):
+    """study.json, study figures and report.md of a study from its cases' analysis files."""
+    runs_dir = runs_dir or results_dir
+    base = os.path.join(results_dir, study.name)
+    os.makedirs(base, exist_ok=True)
+    rows = study_rows(study, results_dir)
+    figs = study_figures(study, rows, results_dir, runs_dir) if figures else {}
+    command = command or study_command(study, sets)
+    old = read_json(os.path.join(base, "study.json")) or {}
+    by_case = {r["case"]: r for r in records}
+    doc = {"study": study.name, "title": study.title, "file": os.path.relpath(study.path) if study.path != "<study>" else None,
+           "command": command, "generated": _now(), "last_call_wall_s": wall_s,
+           "sets": sets or {}, "figures": {k: [os.path.relpath(p, base) for p in v] for k, v in figs.items()},
+           "cases": []}
+    for c, s, info in rows:
+        r = by_case.get(c.name) or next((x for x in old.get("cases", []) if x.get("case") == c.name), {})
+        doc["cases"].append({"case": c.name, "label": c.label, "status": (s or {}).get("case_status") or r.get("status")
+                             or (info or {}).get("status") or "not run",
+                             "last_action": r.get("action") or r.get("last_action"),
+                             "message": (r.get("message") or "")[:2000],
+                             "wall_s_total": (info or {}).get("wall_s_total"),
+                             "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
+                             "l_eff": (s or {}).get("l_eff"),
+                             "converged": ((s or {}).get("convergence") or {}).get("converged")})
+    write_json_atomic(os.path.join(base, "study.json"), doc)
+    text = render_study_report(study, rows, doc["figures"], command, wall_s)
+    path = os.path.join(base, "report.md")
+    write_text_atomic(path, text)
+    return path

@@ -1,0 +1,296 @@
+"""Running cases: one case in a worker (run, resume, extend, analyse), the workers' specs, the
+executors (local processes, Dask) and run_study."""
+from dataclasses import asdict
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+
+from bim_capsule.io.atomic import write_json_atomic
+
+from .analysis import _analysis_key, analyze_case, case_metadata
+from .report import write_study_outputs
+from .spec import AnalysisSpec, StudyError, resolve_config, select_cases, validate_config
+from .state import _now, acquire_lock, plan_case, read_json, release_lock, stored_run
+
+_STATE_FILES = ("analysis.json", "case.json", "config.toml")
+
+
+def _limit_threads(n):
+    """Worker initialiser: n threads for BLAS, OpenMP and numba (before they are imported)."""
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[var] = str(n)
+
+
+def _mirror(src, dst):
+    """Copy a case's small outputs (JSON, TOML, figures; not HDF5) from src to dst."""
+    if os.path.abspath(src) == os.path.abspath(dst):
+        return
+    os.makedirs(dst, exist_ok=True)
+    for f in _STATE_FILES:
+        if os.path.isfile(os.path.join(src, f)):
+            shutil.copy2(os.path.join(src, f), os.path.join(dst, f))
+    fig = os.path.join(src, "figures")
+    if os.path.isdir(fig):
+        shutil.copytree(fig, os.path.join(dst, "figures"), dirs_exist_ok=True)
+
+
+def run_case(spec):
+    """Run, resume or extend one case, then analyse it (the worker's task; plain data in and out).
+
+    spec: {"study", "case", "label", "config" (raw run configuration), "t_end_ref" (γ̇t),
+           "run_dir" (trajectory.h5 lives here), "out_dir" (small outputs, may equal run_dir),
+           "analysis" (AnalysisSpec fields), "extend" (bool), "figures" (bool),
+           "reanalyze" (bool), "progress" (bool or None), "threads" (int or None)}
+    Returns {"case", "status" (completed | unstable | error | conflict | locked), "action",
+             "t_end", "wall_s" (simulation, this call), "message", "orbit_type", "converged"}.
+    Never raises: an unexpected error comes back as status "error" with its traceback.
+    """
+    name, run_dir, out_dir = spec["case"], spec["run_dir"], spec["out_dir"]
+    rec = {"case": name, "status": "error", "action": None, "t_end": None, "wall_s": 0.0,
+           "message": "", "orbit_type": None, "converged": None}
+    if spec.get("threads"):
+        _limit_threads(spec["threads"])
+        try:
+            import numba
+            numba.set_num_threads(min(spec["threads"], numba.config.NUMBA_NUM_THREADS))
+        except Exception:
+            pass
+    held = acquire_lock(run_dir)
+    if held:
+        rec.update(status="locked", message=f"{run_dir}: {held}")
+        return rec
+    try:
+        _run_case(spec, rec)
+    except Exception as e:                      # report, don't kill the other cases
+        rec.update(status="error", message=f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=6)}")
+    finally:
+        release_lock(run_dir)
+    return rec
+
+
+def _run_case(spec, rec):
+    from bim_capsule.dynamics.simulation import RunUnstable, simulate
+    from bim_capsule.io.config import parse_config
+    an = AnalysisSpec(**{k: (tuple(v) if k == "window" and v is not None else v)
+                         for k, v in spec["analysis"].items()})
+    run_dir, out_dir = spec["run_dir"], spec["out_dir"]
+    cfg = parse_config(spec["config"])
+    stored = stored_run(run_dir)
+    if stored and stored["status"] in ("running", "completed") and stored["t_end"] > cfg.run.t_end:
+        cfg = cfg.with_run(t_end=stored["t_end"])          # it was extended earlier: keep that
+    case_json = os.path.join(run_dir, "case.json")
+    info = read_json(case_json) or {"study": spec["study"], "case": spec["case"], "history": [],
+                                    "wall_s_total": 0.0}
+    status, actions = "completed", []
+
+    def simulate_to(cfg, action):
+        nonlocal status
+        t_from = stored_run(run_dir)
+        t_from = t_from["t_last"] if t_from else 0.0
+        t0 = time.perf_counter()
+        try:
+            simulate(cfg, out_dir=run_dir, resume=True, progress=spec.get("progress"))
+        except RunUnstable as e:
+            status = "unstable"
+            rec["message"] = str(e)
+        wall = time.perf_counter() - t0
+        rec["wall_s"] += wall
+        info["history"].append({"action": action, "t_from": t_from, "t_to": cfg.run.t_end,
+                                "wall_s": wall, "finished": _now(), "host": socket.gethostname(),
+                                "status": status})
+        info["wall_s_total"] = info.get("wall_s_total", 0.0) + wall
+        info.update(status=status, t_end=cfg.run.t_end, label=spec.get("label", ""),
+                    overrides=spec.get("overrides", {}), config=spec["config"])
+        write_json_atomic(case_json, info)
+        actions.append(action)
+
+    action, detail = plan_case(run_dir, cfg)
+    if action == "conflict":
+        rec.update(status="conflict", action=action, message=detail)
+        return
+    if action in ("new", "resume", "extend"):
+        simulate_to(cfg, action)
+    elif action == "unstable":
+        status = "unstable"
+        rec["message"] = f"kept from an earlier call: {detail} (remove the folder to rerun)"
+    figures = spec.get("figures", True)
+
+    def meta_of(cfg):
+        return case_metadata(spec["study"], spec["case"], spec.get("label", ""), cfg)
+
+    old = read_json(os.path.join(run_dir, "analysis.json"))
+    fresh = (old is not None and not spec.get("reanalyze")
+             and old.get("study_analysis_key") == _analysis_key(run_dir, an, meta_of(cfg), figures))
+    s = old if fresh else None
+    # extend an unconverged run (resume continues it exactly) up to t_max
+    if spec.get("extend") and an.extend_by and status == "completed":
+        conv = (s or analyze_case(run_dir, meta_of(cfg), an, spec["t_end_ref"], figures=False))["convergence"]
+        while conv.get("converged") is False and cfg.run.t_end < an.t_max - 1e-9 and status == "completed":
+            cfg = cfg.with_run(t_end=min(cfg.run.t_end + an.extend_by, an.t_max))
+            simulate_to(cfg, "extend (not converged)")
+            s = None
+            conv = analyze_case(run_dir, meta_of(cfg), an, spec["t_end_ref"], figures=False)["convergence"]
+    if s is None:
+        extra = {"wall_s_total": info.get("wall_s_total", 0.0), "case_status": status,
+                 "study_analysis_key": _analysis_key(run_dir, an, meta_of(cfg), figures)}
+        try:
+            s = analyze_case(run_dir, meta_of(cfg), an, spec["t_end_ref"], figures=figures, extra=extra)
+        except ValueError as e:
+            if status != "unstable":
+                raise
+            s = {}                                  # too little data before it went unstable
+            rec["message"] += f"; not analysed: {e}"
+    _mirror(run_dir, out_dir)
+    rec.update(status=status, action="+".join(actions) or action, t_end=cfg.run.t_end,
+               orbit_type=s.get("orbit_type"), converged=s.get("convergence", {}).get("converged"),
+               message=rec["message"] or detail)
+
+
+def case_specs(study, cases, results_dir, runs_dir, sets, extend, figures, reanalyze, threads):
+    """The worker specs (plain dicts) of the selected cases, with validated configurations."""
+    out = []
+    for c in cases:
+        raw = resolve_config(c.config, None, sets)
+        cfg = validate_config(raw, f"case {c.name!r} with --set/--quick")
+        out.append({"study": study.name, "case": c.name, "label": c.label, "overrides": c.overrides,
+                    "config": raw, "t_end_ref": float(validate_config(c.config, c.name).run.t_end),
+                    "run_dir": os.path.abspath(os.path.join(runs_dir, study.name, c.name)),
+                    "out_dir": os.path.abspath(os.path.join(results_dir, study.name, c.name)),
+                    "analysis": asdict(study.analysis), "extend": extend, "figures": figures,
+                    "reanalyze": reanalyze, "progress": None, "threads": threads,
+                    "_cfg": cfg})
+    return out
+
+
+def plan_study(specs):
+    """[(case, action, detail)] of what running the specs would do (nothing is run)."""
+    from bim_capsule.io.config import parse_config
+    return [(s["case"],) + plan_case(s["run_dir"], parse_config(s["config"])) for s in specs]
+
+
+def _failed(spec, e):
+    """The record of a case whose worker died (the process was killed, the pool broke)."""
+    return {"case": spec["case"], "status": "error", "action": None, "t_end": None, "wall_s": 0.0,
+            "message": f"worker failed: {type(e).__name__}: {e}", "orbit_type": None, "converged": None}
+
+
+def _executor_local(specs, workers, on_done):
+    if workers <= 1:
+        for s in specs:
+            on_done(run_case(dict(s, progress=None)))
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    threads = specs[0]["threads"] if specs else 1
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                             initializer=_limit_threads, initargs=(threads,))
+    try:
+        futs = {ex.submit(run_case, dict(s, progress=False)): s for s in specs}
+        for f in as_completed(futs):
+            try:
+                rec = f.result()
+            except Exception as e:                  # e.g. BrokenProcessPool: a worker was killed
+                rec = _failed(futs[f], e)
+            on_done(rec)
+    except KeyboardInterrupt:
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+
+
+def _executor_dask(specs, address, on_done, timeout=20.0):
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise StudyError("--scheduler needs dask.distributed (pip install \"dask[distributed]\")") from None
+    try:
+        client = Client(address, timeout=f"{timeout:g}s")
+    except (OSError, TimeoutError, ValueError) as e:
+        raise StudyError(f"--scheduler: cannot connect to {address!r}: {e}") from None
+    try:
+        futs = {client.submit(run_case, dict(s, progress=False), pure=False,
+                              key=f"capsule-study-{s['study']}-{s['case']}-{os.getpid()}-{time.time_ns()}"): s
+                for s in specs}
+        try:
+            for f in as_completed(list(futs)):
+                try:
+                    rec = f.result()
+                except Exception as e:              # e.g. KilledWorker
+                    rec = _failed(futs[f], e)
+                on_done(rec)
+        except KeyboardInterrupt:
+            client.cancel(list(futs))
+            raise
+    finally:
+        client.close()
+
+
+def default_workers(n_cases):
+    """Local worker processes when --workers is not given: min(2, cases, CPUs)."""
+    return max(1, min(2, n_cases, os.cpu_count() or 1))
+
+
+def run_study(study, results_dir="results", runs_dir=None, workers=None, scheduler=None,
+              sets=None, case_patterns=None, extend=True, figures=True, reanalyze=False,
+              progress=None, log=None, command=None, scheduler_timeout=20.0):
+    """Run (resume, extend, skip) the selected cases of a study, analyse them, write the report.
+
+    results_dir : results root; the study writes results_dir/NAME/{CASE/, figures/, study.json,
+                  report.md}
+    runs_dir    : where trajectory.h5 files live (default: results_dir); small outputs are
+                  copied to results_dir
+    workers     : local processes (default min(2, cases, CPUs)); ignored with scheduler
+    scheduler   : address of a Dask distributed scheduler: cases become its tasks
+                  (scheduler_timeout: seconds to wait for it)
+    sets        : {"table.key": value} applied to every case (after the study's overrides)
+    Returns {"records": [per-case records], "report": path, "exit": 0 | 3}.
+    Raises StudyError for bad input and for cases whose folder holds another configuration.
+    """
+    from tqdm.auto import tqdm
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    runs_dir = runs_dir or results_dir
+    cases = select_cases(study, case_patterns)
+    workers = workers or default_workers(len(cases))
+    if workers < 1:
+        raise StudyError(f"--workers must be >= 1, got {workers}")
+    threads = None if scheduler or workers <= 1 else max(1, (os.cpu_count() or 1) // workers)
+    specs = case_specs(study, cases, results_dir, runs_dir, sets or {}, extend, figures,
+                       reanalyze, threads)
+    plan = plan_study(specs)
+    conflicts = [d for _, a, d in plan if a == "conflict"]
+    if conflicts:
+        raise StudyError("\n".join(conflicts))
+    counts = {}
+    for _, a, _ in plan:
+        counts[a] = counts.get(a, 0) + 1
+    log(f"study {study.name}: {len(specs)} case(s): "
+        + ", ".join(f"{n} {a}" for a, n in counts.items())
+        + (f"; Dask scheduler {scheduler}" if scheduler else f"; {workers} local worker(s)"))
+    for s in specs:
+        s.pop("_cfg")
+    records = []
+    bar = tqdm(total=len(specs), unit="case", desc=study.name, disable=None if progress is None else not progress)
+
+    def on_done(rec):
+        records.append(rec)
+        bar.set_postfix_str(f"{rec['case']}: {rec['status']}", refresh=False)
+        bar.update(1)
+        if rec["status"] not in ("completed",):
+            bar.write(f"  {rec['case']}: {rec['status']}: {rec['message'].splitlines()[0] if rec['message'] else ''}")
+
+    t0 = time.perf_counter()
+    try:
+        if scheduler:
+            _executor_dask(specs, scheduler, on_done, scheduler_timeout)
+        else:
+            _executor_local(specs, workers, on_done)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    report = write_study_outputs(study, results_dir, records, wall, figures=figures,
+                                 runs_dir=runs_dir, sets=sets, command=command)
+    bad = [r for r in records if r["status"] != "completed"]
+    return {"records": records, "report": report, "exit": 3 if bad else 0, "wall_s": wall}

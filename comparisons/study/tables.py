@@ -1,0 +1,181 @@
+"""Markdown text of analysed cases: number formatting, the centre-of-mass drift, observations of one
+case, and the summary, sensitivity and convergence tables of a study."""
+import math
+
+from .analysis import case_metadata
+
+DRIFT_SIGNIFICANT = 0.01                # |v| · window length (units c) above this: a drift
+TREND_SIGNIFICANT = 0.02                # change of C_b per period over the window above this: drifting
+
+
+def _fmt(v, spec=".4g"):
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        return format(v, spec)
+    return str(v)
+
+
+def _pm(v, err, spec=".4g"):
+    if v is None:
+        return "–"
+    return f"{v:{spec}} ± {err:.2g}" if err is not None else f"{v:{spec}}"
+
+
+def _wall(sec):
+    """Wall time as text: s, min or h."""
+    if sec is None:
+        return "–"
+    return f"{sec:.0f} s" if sec < 120 else (f"{sec / 60:.0f} min" if sec < 7200 else f"{sec / 3600:.1f} h")
+
+
+def _deg(rad):
+    return "–" if rad is None else f"{math.degrees(rad):.4g}°"
+
+
+def _cb_trend(s):
+    """(first, last, change) of C_b per tumbling period inside the window, or None."""
+    w = s.get("window") or [None, None]
+    per = [(a, b) for a, b in (s.get("C_b_periods") or []) if a is not None and b is not None
+           and w[0] is not None and w[0] - 1e-9 <= a <= w[1]]
+    if len(per) < 2:
+        return None
+    return per[0][1], per[-1][1], per[-1][1] - per[0][1], len(per)
+
+
+def _drift_text(s):
+    w = s.get("window")
+    L = (w[1] - w[0]) if w else None
+    parts = []
+    for ax in ("y", "z"):
+        v = s.get(f"com_{ax}_drift")
+        if v is None or L is None:
+            continue
+        parts.append(f"v_{ax} = {v:.3g} c γ̇ ({'drift' if abs(v) * L > DRIFT_SIGNIFICANT else 'none'}"
+                     f" over the window: {v * L:+.3g} c)")
+    return "; ".join(parts) if parts else "–"
+
+
+def drift_summary(s):
+    """'none' or 'y', 'z', 'y, z': the axes along which the centre of mass drifts measurably."""
+    w = s.get("window")
+    if not w:
+        return "–"
+    L = w[1] - w[0]
+    axes = [ax for ax in ("y", "z") if s.get(f"com_{ax}_drift") is not None
+            and abs(s[f"com_{ax}_drift"]) * L > DRIFT_SIGNIFICANT]
+    return ", ".join(axes) if axes else "none"
+
+
+def observations(s):
+    """Sentences of what a case's analysis shows (every number from the summary s)."""
+    out = []
+    status = s.get("case_status") or s.get("run_status")
+    out.append(f"Run: {status}, γ̇t = {_fmt(s['t_span'][0], 'g')} … {_fmt(s['t_span'][1], 'g')}, "
+               f"largest volume change {_fmt(s.get('volume_change_max'), '.2e')}, area change "
+               f"{_fmt(s.get('area_change_max'), '.2e')}." + (f" {s['window_note']}." if s.get("window_note") else ""))
+    ot = s.get("orbit_type")
+    fit = (f"C_eff = {_pm(s.get('C_eff'), s.get('C_eff_err'))}, ℓ_eff = {_pm(s.get('l_eff'), s.get('l_eff_err'))}, "
+           f"C_b,eff = {_fmt(s.get('C_b_eff'))}" if s.get("fit_success") else
+           ("C_eff = ∞ (in-plane tumbling, θ̄ ≈ π/2)" if s.get("fit_tumbling") else
+            f"no Jeffery fit ({s.get('fit_message')})"))
+    out.append(f"Orbit over γ̇t ∈ [{s['window'][0]:g}, {s['window'][1]:g}]: **{ot}**; {fit}; "
+               f"folded θ from {_deg(s.get('theta_min'))} to {_deg(s.get('theta_max'))}, mean "
+               f"{_deg(s.get('theta_mean'))}.")
+    if s.get("n_pi_passages"):
+        out.append(f"At φ = π ({s['n_pi_passages']} passages): θ̄ = {_deg(s.get('theta_bar_pi'))}, "
+                   f"Δθ⁺/θ̄ = {_fmt(s.get('dtheta_plus_rel'), '.3g')}, Δθ⁻/θ̄ = {_fmt(s.get('dtheta_minus_rel'), '.3g')}.")
+    if s.get("period_mean") is not None:
+        jp = s.get("jeffery_period_ref")
+        out.append(f"Tumbling period {_fmt(s['period_mean'])} ± {_fmt(s.get('period_std'), '.2g')} over "
+                   f"{s['n_periods']} periods (Jeffery ℓ from it: {_fmt(s.get('l_period'))})"
+                   + (f"; rigid Jeffery period for ℓ = r_p = {_fmt(s.get('l_ref'))}: {_fmt(jp)} "
+                      f"(ratio {s['period_mean'] / jp:.4g})" if jp else "") + ".")
+    tr = _cb_trend(s)
+    if tr:
+        a, b, d, n = tr
+        trend = ("steady" if abs(d) <= TREND_SIGNIFICANT else
+                 "moving towards tumbling (C_b → 1)" if d > 0 else "moving towards log-rolling (C_b → 0)")
+        out.append(f"Stability: C_b per period goes from {a:.4g} to {b:.4g} over {n} periods in the window: {trend}.")
+    out.append(f"p_z changes sign {s.get('pz_crossings')} times in the window ({s.get('pz_crossings_total')} in "
+               f"the run); |p_z| ≤ {_fmt(s.get('pz_abs_max'), '.3g')} in the window.")
+    out.append(f"Centre of mass: {_drift_text(s)}; oscillation amplitude y {_fmt(s.get('com_y_amplitude'), '.3g')}, "
+               f"z {_fmt(s.get('com_z_amplitude'), '.3g')} c.")
+    conv = s.get("convergence") or {}
+    if conv.get("blocks"):
+        cs = ", ".join(_fmt(b.get("C_eff")) if not b.get("fit_tumbling") else "∞" for b in conv["blocks"])
+        out.append(f"Convergence: C_eff over {len(conv['blocks'])} successive blocks: {cs}; {conv.get('verdict')}.")
+    return out
+
+
+def _case_params(c, s):
+    if s:
+        return s
+    from bim_capsule.io.config import parse_config
+    cfg = parse_config(c.config)
+    return case_metadata("", c.name, c.label, cfg)
+
+
+def summary_table(rows):
+    """Markdown table of a study's cases (parameters and results)."""
+    head = ("| case | r_p | K | Ca | α | β | level | C | γ̇t | status | orbit | C_eff | ℓ_eff | "
+            "Δθ⁺/θ̄ | Δθ⁻/θ̄ | drift | converged | wall |\n" + "|---" * 18 + "|\n")
+    lines = []
+    for c, s, info in rows:
+        p = _case_params(c, s)
+        wall = (info or {}).get("wall_s_total")
+        if s is None:
+            lines.append(f"| {c.name} | {_fmt(p['r_p'])} | {_fmt(p['K'])} | {_fmt(p['Ca'])} | "
+                         f"{_deg(p['alpha'])} | {_deg(p['beta'])} | {p['level']} | {_fmt(p['C'])} | "
+                         f"{_fmt(p['t_end'], 'g')} | {(info or {}).get('status', 'not run')} |"
+                         + " – |" * 7 + f" {_wall(wall)} |")
+            continue
+        conv = (s.get("convergence") or {}).get("converged")
+        C = "∞" if s.get("fit_tumbling") else _pm(s.get("C_eff"), s.get("C_eff_err"))
+        lines.append(f"| {c.name} | {_fmt(s['r_p'])} | {_fmt(s['K'])} | {_fmt(s['Ca'])} | "
+                     f"{_deg(s['alpha'])} | {_deg(s['beta'])} | {s['level']} | {_fmt(s['C'])} | "
+                     f"{_fmt(s['t_span'][1], 'g')} | {s.get('case_status') or s.get('run_status')} | "
+                     f"{s.get('orbit_type')} | {C} | {_pm(s.get('l_eff'), s.get('l_eff_err'))} | "
+                     f"{_fmt(s.get('dtheta_plus_rel'), '.3g')} | {_fmt(s.get('dtheta_minus_rel'), '.3g')} | "
+                     f"{drift_summary(s)} | {_fmt(conv)} | {_wall(wall)} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def sensitivity_table(rows, reference):
+    """Markdown table of each case's C_eff and ℓ_eff against the reference case's."""
+    ref = next((s for c, s, _ in rows if c.name == reference), None)
+    head = (f"| case | what changes | C_eff | ΔC_eff/C_eff({reference}) | ℓ_eff | "
+            f"Δℓ_eff/ℓ_eff({reference}) | orbit |\n|---|---|---|---|---|---|---|\n")
+    lines = []
+    for c, s, _ in rows:
+        what = c.label or ", ".join(f"{k} = {v}" for k, v in c.overrides.items()) or "(reference)"
+        if s is None:
+            lines.append(f"| {c.name} | {what} | not run | – | – | – | – |")
+            continue
+        def rel(k):
+            if ref is None or s.get(k) is None or ref.get(k) in (None, 0):
+                return "–"
+            return f"{(s[k] - ref[k]) / ref[k]:+.3g}"
+        lines.append(f"| {c.name} | {what} | {_pm(s.get('C_eff'), s.get('C_eff_err'))} | {rel('C_eff')} | "
+                     f"{_pm(s.get('l_eff'), s.get('l_eff_err'))} | {rel('l_eff')} | {s.get('orbit_type')} |")
+    return head + "\n".join(lines) + "\n"
+
+
+def convergence_table(rows):
+    """Markdown table: C_eff and ℓ_eff over the successive blocks of each case's window."""
+    out = []
+    for c, s, _ in rows:
+        conv = (s or {}).get("convergence") or {}
+        if not conv.get("blocks"):
+            continue
+        cells = "; ".join(f"[{b['t0']:g}, {b['t1']:g}]: "
+                          + ("∞" if b.get("fit_tumbling") else f"{_fmt(b.get('C_eff'))} / {_fmt(b.get('l_eff'))}")
+                          for b in conv["blocks"])
+        out.append(f"| {c.name} | {cells} | {_fmt(conv.get('rel_change_C'), '.3g')} | "
+                   f"{_fmt(conv.get('rel_change_l'), '.3g')} | {conv.get('verdict')} |")
+    if not out:
+        return ""
+    return ("| case | C_eff / ℓ_eff per block (γ̇t) | ΔC/C last two | Δℓ/ℓ last two | verdict |\n"
+            "|---|---|---|---|---|\n" + "\n".join(out) + "\n")
