@@ -4,7 +4,8 @@
     python benchmarks/bench_stiff.py --t-long 200    # a shorter long run
 
 1. Headline case (curved, r_p 4.8, K 0.36, Ca 0.12, level 2, (α, β) = (0, π/6)), γ̇t 0 → 10:
-   AB2 at Δt = 0.02 Ca l and the implicit scheme; wall times, ratio, max |Δp| and max |Δn|.
+   AB2 at Δt = 0.02 Ca l and the implicit scheme (at --rtol and at each --also-rtol); wall times,
+   ratios, max |Δp| and max |Δn|.
 2. The implicit scheme 0 → t_long (2000): wall time, steps, rejected steps, velocity evaluations,
    Jacobian builds, LU factorisations, relative volume drift.
 3. Halving rtol (atol kept at its default): |p(t) − p_{rtol/2}(t)| at t = t_cmp (200).
@@ -45,6 +46,8 @@ def main(argv=None):
     ap.add_argument("--t-cmp", type=float, default=200.0)
     ap.add_argument("--rtol", type=float, default=RunParams.rtol, help="(default: run.rtol's default, %(default)g)")
     ap.add_argument("--level", type=int, default=2)
+    ap.add_argument("--also-rtol", type=float, nargs="*", default=[1e-4],
+                    help="further tolerances for the 0→t_short comparison with AB2 (speed-up at each accuracy)")
     ap.add_argument("--t-ab2", type=float, default=None,
                     help="run AB2 only over [0, T_AB2] and scale its wall time to t_short (its cost per "
                          "unit time is constant); default: the whole t_short")
@@ -78,6 +81,12 @@ def main(argv=None):
         rows += [("speed-up AB2 / implicit", f"{w_ab2 / w_imp:.0f}"),
                  ("max |p_AB2 − p_implicit| over [0, %g]" % t_ab2, f"{dp:.2e}"),
                  ("max |n_AB2 − n_implicit| over [0, %g]" % t_ab2, f"{dn:.2e}")]
+        for rt in a.also_rtol:
+            other, w_other = timed(headline(t_end=a.t_short, scheme="implicit", rtol=rt, level=a.level), a.progress)
+            rows += [(f"implicit at rtol {rt:g}: 0→{a.t_short:g} wall [s] / steps", f"{w_other:.2f} / {stats(other)['steps']}"),
+                     (f"  speed-up AB2 / implicit (rtol {rt:g})", f"{w_ab2 / w_other:.0f}"),
+                     (f"  max |p_AB2 − p_implicit| / max |n_AB2 − n_implicit| over [0, {t_ab2:g}]",
+                      f"{np.abs(ab2['p'] - other['p'][:k]).max():.2e} / {np.abs(ab2['n'] - other['n'][:k]).max():.2e}")]
         ref, _ = timed(headline(t_end=a.t_short, scheme="implicit", rtol=1e-6, atol=1e-8, level=a.level), a.progress)
         rows += [("max |p_implicit − p_(rtol 1e-6)| over [0, %g]" % a.t_short, f"{np.abs(ref['p'] - imp['p']).max():.2e}"),
                  ("max |n_implicit − n_(rtol 1e-6)| over [0, %g]" % a.t_short, f"{np.abs(ref['n'] - imp['n']).max():.2e}")]
