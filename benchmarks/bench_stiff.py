@@ -63,6 +63,9 @@ def main(argv=None):
                 print(f"  ... {name}: {val}", flush=True)
             return super().__iadd__(more)
     rows = Rows()
+    # warm-up (numba's compiled-kernel cache, first-call set-up): not part of any timing
+    simulate(headline(t_end=0.05, scheme="implicit", rtol=a.rtol, level=a.level), progress=False)
+    simulate(headline(t_end=0.002, scheme="ab2", level=a.level), progress=False)
     imp, w_imp = timed(headline(t_end=a.t_short, scheme="implicit", rtol=a.rtol, level=a.level), a.progress)
     if not a.skip_ab2:
         t_ab2 = a.t_ab2 or a.t_short
