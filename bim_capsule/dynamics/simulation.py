@@ -192,28 +192,32 @@ def simulate(cfg: RunConfig, out_dir=None, resume=False, progress=None, model=No
                               "marker": model.rest.marker}, a, ckpt)
         return _trajectory_dict(series, snaps, model, a, ckpt)
 
+    from threadpoolctl import threadpool_limits
     from tqdm.auto import tqdm
     t_end = cfg.run.t_end
     bar = tqdm(total=t_end, initial=min(stepper.t, t_end), unit="γ̇t", disable=None if progress is None else not progress,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} [{elapsed}<{remaining}]")
     last_save = time.monotonic()
-    try:
-        while stepper.t < t_end - 1e-12 * max(1.0, t_end):
-            interval = last_interval = stepper.step()
-            x1 = interval[4]
-            problem = None if np.isfinite(x1).all() else "node positions became NaN/inf"
-            if problem is None:
-                rec.record_interval(interval, model, edge_list, t_end)
-                if len(rec.series["t"]) and rec.series["t"][-1] > interval[0]:  # checked at outputs
-                    problem = instability(x1, faces, volume0, cfg.run.max_volume_change)
-            if problem:
-                msg = f"run unstable at γ̇t = {interval[3]:.6g}: {problem}"
-                traj = save("unstable", msg)
-                raise RunUnstable(msg, traj)
-            bar.update(min(interval[3], t_end) - min(interval[0], t_end))
-            if path and time.monotonic() - last_save > cfg.run.checkpoint_every:
-                save("running")
-                last_save = time.monotonic()
-    finally:
-        bar.close()
+    # one BLAS thread during the run: its dense products and LU solves are small, and idle BLAS
+    # threads spin (sched_yield) against numba's kernel threads on the same cores
+    with threadpool_limits(limits=1, user_api="blas"):
+        try:
+            while stepper.t < t_end - 1e-12 * max(1.0, t_end):
+                interval = last_interval = stepper.step()
+                x1 = interval[4]
+                problem = None if np.isfinite(x1).all() else "node positions became NaN/inf"
+                if problem is None:
+                    rec.record_interval(interval, model, edge_list, t_end)
+                    if len(rec.series["t"]) and rec.series["t"][-1] > interval[0]:  # checked at outputs
+                        problem = instability(x1, faces, volume0, cfg.run.max_volume_change)
+                if problem:
+                    msg = f"run unstable at γ̇t = {interval[3]:.6g}: {problem}"
+                    traj = save("unstable", msg)
+                    raise RunUnstable(msg, traj)
+                bar.update(min(interval[3], t_end) - min(interval[0], t_end))
+                if path and time.monotonic() - last_save > cfg.run.checkpoint_every:
+                    save("running")
+                    last_save = time.monotonic()
+        finally:
+            bar.close()
     return save("completed")
