@@ -19,7 +19,7 @@ def straight_config(r_p, Ca, level=2, periods=1.2, rtol=1e-4, scheme="implicit",
         "capsule": {"shape": "prolate", "r_p": r_p, "level": level},
         "membrane": {"law": "skalak", "Ca": Ca, "C": 1.0, "kappa_b": 0.04},
         "initial": {"alpha": 0.0, "beta": float(np.pi / 2)},
-        "run": {"t_end": periods * float(J.period(r_p)), "scheme": scheme, "rtol": rtol,
+        "run": {"t_end": periods * float(J.period(r_p)), "scheme": scheme, "rtol": rtol, "atol": rtol / 100,
                 "output_every": output_every, "snapshot_every": 1e6}})
 
 

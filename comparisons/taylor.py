@@ -30,7 +30,7 @@ def sphere_in_shear_config(ca_published, level=3, t_end=8.0, rtol=1e-4):
     return parse_config({
         "capsule": {"shape": "sphere", "level": level},
         "membrane": {"law": "neo-hookean", "Ca": E_S_OVER_G * ca_published, "kappa_b": 0.0},
-        "run": {"t_end": t_end, "scheme": "implicit", "rtol": rtol, "output_every": 0.1,
+        "run": {"t_end": t_end, "scheme": "implicit", "rtol": rtol, "atol": rtol / 100, "output_every": 0.1,
                 "snapshot_every": 0.5}})
 
 
