@@ -21,6 +21,8 @@ back-substitutions.
 import numpy as np
 import scipy.linalg as sla
 
+from ..io.config import RunParams
+
 # ROS34PW2 coefficients (Rang & Angermann 2005), Hairer–Wanner form
 GAMMA = 4.3586652150845900e-01
 A = np.array([[0.0, 0.0, 0.0, 0.0],
@@ -45,7 +47,7 @@ class RosenbrockW:
     """
     name = "implicit"
 
-    def __init__(self, velocity, jacobian, rtol=2.5e-5, atol=2.5e-7, dt0=1e-3, dt_max=0.5,
+    def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0)):
         self.velocity, self.jacobian = velocity, jacobian
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
