@@ -19,10 +19,12 @@ FEM mesh is snapped to), as the relative nodal l2 difference
 Cases: (i) the unit sphere with the exact loads of references.md (Δf = (3/2)U → u = U,
 Δf = 3 Ω×x → u = Ω×x); (ii) the r_p = 4.8 spheroid (the translating rigid ellipsoid's traction,
 exact u = U, and a smooth field) and the curved capsule (K = 0.36, two smooth fields);
-(iii) deformed snapshots of BIM runs (curved capsule, Ca = 0.12) with their own membrane forces:
-there the surface is the BIM polyhedron itself (fem_capsule.TriangulatedSurface) and Δf its
-piecewise-linear nodal density (fem_capsule.nodal_traction), so both solvers solve the *same*
-discrete problem and e measures BIM quadrature plus FEM error, not flat-triangle error.
+(iii) a deformed snapshot of a BIM run (curved capsule, Ca = 0.12, level 2, γ̇t = 3) with its own
+membrane forces, made into one problem for every level: the surface X(s) is the spherical-harmonic
+fit (degree 8) of the snapshot's nodes over their icosphere points s, the load Δf(s) the nodal
+traction jump interpolated linearly in s; BIM levels 2–4 take the nodes X(s_L) and the load
+Δf(s_L), the FEM the smooth surface itself (fem_capsule.MappedSurface). (FEM on the snapshot's
+polyhedron converges only like h near its sharp corners.)
 
 Item 3 — orbit constants. The FEM resistance (ℛ, Σ) of the rigid straight and curved capsule at
 the rest orientation gives the free body's spin at every orientation Q (rest frame → world):
@@ -65,9 +67,11 @@ VELOCITY_MESHES = {
 # rigid resistance (problem (b)); quick: ℓ of the r_p 4.8 spheroid +0.48 %, full +0.13 % (measured)
 RIGID_MESHES = {"quick": dict(L=10.0, h_s=0.4 / R_P, h_far=3.0, curvature=15),
                 "full": dict(L=10.0, h_s=0.25 / R_P, h_far=3.0, curvature=30)}
-# FEM mesh for the deformed snapshots (a given triangulation; h_s in c)
-SNAPSHOT_MESHES = {"quick": dict(L=8.0, h_s=0.04, h_far=2.5, curvature=30),
-                   "full": dict(L=8.0, h_s=0.05, h_far=2.5, curvature=60)}
+# FEM mesh for the smoothed deformed snapshot (MappedSurface: gmsh's curvature sizing; h_s in c)
+# (level 4 vs FEM: 0.90 % at h_s 0.1 / curvature 20, 0.37 % at 0.06 / 30, measured; quick takes the latter)
+SNAPSHOT_MESHES = {"quick": dict(L=8.0, h_s=0.06, h_far=2.5, curvature=30),
+                   "full": dict(L=8.0, h_s=0.045, h_far=2.5, curvature=40)}
+SNAPSHOT_LEVEL, SNAPSHOT_DEGREE = 2, 8     # the BIM run of the snapshot; harmonic degree of its surface
 
 U_TEST = np.array([1.0, 0.3, -0.2])
 OMEGA_TEST = np.array([0.2, -0.5, 1.0])
@@ -213,23 +217,54 @@ def deformed_snapshot(level, Ca=0.12, t_snap=3.0):
     return x, faces, nodal_density(x, faces, model.membrane.forces(x)) / Ca
 
 
+def smooth_snapshot(level=SNAPSHOT_LEVEL, degree=SNAPSHOT_DEGREE, Ca=0.12, t_snap=3.0):
+    """The deformed-snapshot problem of item 2 (iii), defined for every mesh level.
+
+    A BIM run at `level` gives nodes x_i = X(s_i) (s_i its icosphere points) and the nodal traction
+    jump Δf_i (μγ̇). The surface is the least-squares spherical-harmonic fit of x_i up to `degree`
+    (comparisons.sphere_fit), a smooth map X(s); the load is Δf_i interpolated linearly in s on the
+    run's icosphere triangles, Δf(s), i.e. the snapshot's own forces unchanged at its nodes.
+    Returns (X, Δf, info): callables of unit vectors s (N, 3) → (N, 3), and a dict with the run
+    and fit figures (max |X(s_i) − x_i| in c, run seconds).
+    """
+    from bim_capsule.geometry import icosphere
+    from fem_capsule import nodal_traction
+    from .sphere_fit import fit_on_sphere
+    t0 = time.perf_counter()
+    x, faces, df = deformed_snapshot(level, Ca, t_snap)
+    t_run = time.perf_counter() - t0
+    s, s_faces = icosphere(int(level))
+    X, _ = fit_on_sphere(s, x, int(degree))
+    load = nodal_traction(s, s_faces, df)          # linear on the flat s-triangles, at the closest point
+    info = {"run_level": int(level), "degree": int(degree), "Ca": Ca, "t_snap": t_snap,
+            "run_seconds": t_run, "fit_max_error": float(np.abs(X(s) - x).max()),
+            "max_traction": float(np.linalg.norm(df, axis=1).max())}
+    return X, load, info
+
+
 def snapshot_comparison(levels, mesh_params, Ca=0.12, t_snap=3.0):
-    """Item 2 (iii): BIM vs FEM u − u∞ at the nodes of deformed snapshots (one per level), the
-    FEM surface being the BIM polyhedron and Δf its piecewise-linear nodal traction jump."""
+    """Item 2 (iii): BIM vs FEM u − u∞ on the nodes X(s_L) of levels `levels` for the smoothed
+    deformed snapshot of smooth_snapshot (one FEM solve on fem_capsule.MappedSurface(X), all
+    levels' nodes at once; BIM with the load Δf(s_L) at its nodes)."""
+    from bim_capsule.geometry import icosphere
     from bim_capsule.stokes import single_layer
-    from fem_capsule import TriangulatedSurface, nodal_traction
+    from fem_capsule import MappedSurface
+    X, load, info = smooth_snapshot(Ca=Ca, t_snap=t_snap)
+    surface = MappedSurface(X, label=f"deformed curved capsule (Ca {Ca}, t = {t_snap})")
+    nodes = {L: icosphere(int(L)) for L in levels}
+    pts = np.vstack([X(nodes[L][0]) for L in levels])
+    split = np.cumsum([len(nodes[L][0]) for L in levels])[:-1]
+    fem, stats = fem_membrane_velocities(surface, mesh_params,
+                                         {"own forces": lambda q: load(surface.to_sphere(q))}, pts)
     rows = []
-    for L in levels:
-        t0 = time.perf_counter()
-        x, faces, df = deformed_snapshot(L, Ca, t_snap)
-        t_run = time.perf_counter() - t0
-        u_bim = single_layer(x, faces, df)
-        fem, stats = fem_membrane_velocities(TriangulatedSurface(x, faces), mesh_params,
-                                             {"own forces": nodal_traction(x, faces, df)}, x)
+    for L, u_fem in zip(levels, np.split(fem["own forces"], split)):
+        s, faces = nodes[L]
+        x = X(s)
+        u_bim = single_layer(x, np.asarray(faces), load(s))
         rows.append({"shape": "curved (deformed snapshot)", "case": f"Ca {Ca}, t = {t_snap}", "level": int(L),
-                     "n_nodes": len(x), "rel_l2": relative_l2(u_bim, fem["own forces"]),
+                     "n_nodes": len(x), "rel_l2": relative_l2(u_bim, u_fem),
                      "bim_exact": None, "fem_exact": None, "fem_mesh": dict(mesh_params),
-                     "n_dofs": stats["n_dofs"], "run_seconds": t_run, "fem_seconds": stats["seconds"]})
+                     "n_dofs": stats["n_dofs"], "fem_seconds": stats["seconds"], "snapshot": info})
     return rows
 
 
@@ -406,15 +441,12 @@ def _orbit_checks(res):
 def groups(quick=True):
     """Validation groups (title, callable → (checks, extra)) of issue 6 items 2 and 3.
 
-    quick: coarse FEM meshes; velocities at BIM levels 2, 3, 4 (sphere, spheroid, curved) and
-    orbits at level 2. full: finer FEM meshes, velocities, the deformed snapshot at levels 2 and 3,
-    orbits at levels 2 and 3. The snapshot is left out of quick: the FEM solved on the BIM
-    polyhedron converges only like h near its sharp tips, and its quick mesh (1.46 %) cannot
-    resolve the 1 % the check asks for (see the full run's report).
+    quick: coarse FEM meshes; velocities and the deformed snapshot at BIM levels 2, 3, 4, orbits
+    at level 2. full: finer FEM meshes, the same velocity levels, orbits at levels 2 and 3.
     """
     mode = "quick" if quick else "full"
     vel_levels = (2, 3, 4)
-    snap_levels = (2, 3)
+    snap_levels = (2, 3, 4)
     orbit_levels = (2,) if quick else (2, 3)
 
     def velocity_group():
@@ -429,12 +461,7 @@ def groups(quick=True):
     def snapshot_group():
         t0 = time.perf_counter()
         rows = snapshot_comparison(snap_levels, SNAPSHOT_MESHES[mode])
-        checks = [make_check(f"BIM vs FEM u − u∞, deformed curved capsule (own forces), level {r['level']}",
-                             r["rel_l2"], 0.0, 0.01, "max",
-                             note=f"{r['case']}; same polyhedron and nodal Δf in both solvers (FEM on the "
-                                  f"BIM triangulation, h_s {r['fem_mesh']['h_s']}, {r['n_dofs']} DOFs): "
-                                  f"measures BIM quadrature + FEM error")
-                  for r in rows]
+        checks = _velocity_checks(rows, max(snap_levels))
         return checks, {"fem_snapshot": rows, "fem_snapshot_seconds": time.perf_counter() - t0}
 
     def orbit_group():
@@ -443,7 +470,6 @@ def groups(quick=True):
         checks = [c for r in res for c in _orbit_checks(r)]
         return checks, {"fem_orbits": res, "fem_orbits_seconds": time.perf_counter() - t0}
 
-    out = [("BIM vs FEM membrane velocities", velocity_group)]
-    if not quick:
-        out.append(("BIM vs FEM deformed snapshot", snapshot_group))
-    return out + [("orbit constants, BIM vs FEM rigid", orbit_group)]
+    return [("BIM vs FEM membrane velocities", velocity_group),
+            ("BIM vs FEM deformed snapshot", snapshot_group),
+            ("orbit constants, BIM vs FEM rigid", orbit_group)]

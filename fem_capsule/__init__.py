@@ -16,6 +16,7 @@ import importlib
 
 _API = {
     "AnalyticSurface": "surface", "TriangulatedSurface": "surface",
+    "MappedSurface": "surface",
     "MeshParams": "mesh", "BoxMesh": "mesh", "build_box_mesh": "mesh",
     "SolverParams": "stokes", "StokesBox": "stokes", "peak_memory_gb": "stokes",
     "rigid_resistance": "rigid", "RigidResult": "rigid", "resistance_functions": "rigid",

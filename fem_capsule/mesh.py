@@ -258,7 +258,7 @@ def _build_gmsh_model(gmsh, surface, params: MeshParams, variant: str):
 
 def build_box_mesh(surface, params: MeshParams = MeshParams(), variant: str = "hole",
                    comm=MPI.COMM_WORLD, log=print, verbose=False) -> BoxMesh:
-    """Mesh the box [−L, L]³ around `surface` (AnalyticSurface or TriangulatedSurface).
+    """Mesh the box [−L, L]³ around `surface` (AnalyticSurface, TriangulatedSurface or MappedSurface).
 
     variant : "hole" (rigid particle) or "interface" (inside and outside fluid)
     Returns a BoxMesh; gmsh runs on rank 0, the mesh is distributed over `comm`.

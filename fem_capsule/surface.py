@@ -6,8 +6,9 @@ Units: lengths in c (the polar semi-axis), angles in radians.
 Analytic shapes (sphere, prolate spheroid, curved capsule) are the images of the unit sphere s
 under physics.md's rest map — x^p = diag(c, a, a) s, then x^c_2 = x^p_2 − k (x^p_1)² — shifted so
 that the midpoint of the tips (s = ±x̂) sits at the origin, then turned by R(α, β) of
-bim_capsule.geometry.orientation (rest p = x̂, n = ŷ). A given triangulation (e.g. a deformed BIM
-snapshot) is used as it is: its flat triangles are the surface.
+bim_capsule.geometry.orientation (rest p = x̂, n = ŷ). A given triangulation is used as it is: its
+flat triangles are the surface. A smooth map of the unit sphere (MappedSurface, e.g. a smoothed
+deformed BIM snapshot) is meshed through its fine triangulation, nodes snapped onto the map.
 """
 from dataclasses import dataclass, field
 
@@ -225,3 +226,63 @@ class TriangulatedSurface:
         if "_closest" not in self.__dict__:
             object.__setattr__(self, "_closest", ClosestPoint(self.points, self.faces))
         return self._closest(x)[0]
+
+
+@dataclass(frozen=True)
+class MappedSurface:
+    """A smooth closed surface given as a map x = X(s) of the unit sphere (e.g. a smoothed deformed
+    BIM snapshot): gmsh meshes its fine triangulation X(icosphere), and mesh nodes are put on the
+    smooth surface itself, x → X(s(x)), s(x) the unit-sphere parameter of the closest point of that
+    triangulation (barycentric in s, normalised).
+
+    map : callable, s (N, 3) unit vectors → x (N, 3), units of c; smooth and one-to-one, with
+          outward orientation (X(s) turns like s)
+    stl_level : icosphere level of the fine triangulation (5 → 20 480 triangles), 3..7
+    """
+    map: object
+    stl_level: int = 5
+    label: str = "mapped surface"
+    axisymmetric: bool = field(default=False)
+
+    def __post_init__(self):
+        if not callable(self.map):
+            raise ValueError("MappedSurface.map must be a callable s (N, 3) → x (N, 3)")
+        if not (3 <= int(self.stl_level) <= 7):
+            raise ValueError(f"stl_level must be an integer in 3..7, got {self.stl_level!r}")
+        s, faces = icosphere(int(self.stl_level))
+        x = np.asarray(self.map(s), dtype=float)
+        if x.shape != s.shape or not np.isfinite(x).all():
+            raise ValueError(f"MappedSurface.map must return finite (N, 3) points, got shape {x.shape}")
+        object.__setattr__(self, "_s", s)
+        object.__setattr__(self, "_points", x)
+        object.__setattr__(self, "_faces", np.asarray(faces, dtype=np.int64))
+        object.__setattr__(self, "_closest", ClosestPoint(x, self._faces))
+
+    @property
+    def radius(self) -> float:
+        """Equatorial radius estimate of the fine triangulation (as TriangulatedSurface.radius)."""
+        lam = np.linalg.eigvalsh(np.cov(self._points.T))
+        return float(np.sqrt(3.0 * lam[1]))
+
+    def size_expression(self, h_s: float, per_radius: int):
+        """None: no analytic curvature here (gmsh estimates it from the triangles, if asked)."""
+        return None
+
+    def triangulation(self):
+        """Fine triangulation X(icosphere(stl_level)): points (N, 3), outward faces (M, 3)."""
+        return self._points, self._faces
+
+    def to_sphere(self, x):
+        """Unit-sphere parameter s (N, 3) of points x near the surface (closest triangle of the fine
+        triangulation, its corners' s blended with the barycentric weights, normalised)."""
+        _, tri, lam = self._closest(np.asarray(x, dtype=float))
+        s = np.einsum("nk,nkj->nj", lam, self._s[self._faces[tri]])
+        return s / np.linalg.norm(s, axis=1, keepdims=True)
+
+    def from_sphere(self, s):
+        """World points X(s) (N, 3)."""
+        return np.asarray(self.map(np.asarray(s, dtype=float)), dtype=float)
+
+    def snap(self, x):
+        """Move points near the surface (N, 3) onto the smooth surface: X(s(x))."""
+        return self.from_sphere(self.to_sphere(x))

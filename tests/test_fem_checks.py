@@ -117,3 +117,23 @@ def test_straight_orbit_level2_vs_fem():
     d = res["diff"][2]
     assert abs(d["ell"]) < F.LEVEL2_ELL_BOUND and abs(d["C"]) < F.LEVEL2_ELL_BOUND, d
     assert res["fem"]["ell"] == pytest.approx(4.8, rel=6e-3)
+
+
+def test_smooth_snapshot_keeps_the_snapshot():
+    """The smoothed deformed snapshot: its surface passes within 1e-3 c of the run's nodes and its
+    load equals the run's nodal traction at the nodes (no smoothing of the forces)."""
+    from bim_capsule.geometry import icosphere
+    X, load, info = F.smooth_snapshot()
+    s, _ = icosphere(F.SNAPSHOT_LEVEL)
+    x, _, df = F.deformed_snapshot(F.SNAPSHOT_LEVEL)
+    assert np.abs(X(s) - x).max() < 1e-3 and info["fit_max_error"] < 1e-3
+    assert np.abs(load(s) - df).max() < 1e-9 * np.abs(df).max()
+    assert np.abs(x - F.bim_nodes(F.SHAPES["curved"], F.SNAPSHOT_LEVEL)[0]).max() > 0.05   # deformed
+
+
+@pytest.mark.fem
+@pytest.mark.slow
+def test_deformed_snapshot_bim_vs_fem_converges():
+    rows = F.snapshot_comparison((2, 3), F.SNAPSHOT_MESHES["quick"])
+    e2, e3 = (r["rel_l2"] for r in rows)
+    assert e3 < 0.4 * e2 and e3 < 0.012, (e2, e3)       # measured 3.4e-2, 8.4e-3

@@ -5,7 +5,7 @@ import pytest
 
 from bim_capsule.geometry import CapsuleShape, build_rest_mesh, icosphere
 from bim_capsule.geometry.orientation import place
-from fem_capsule.surface import AnalyticSurface, TriangulatedSurface
+from fem_capsule.surface import AnalyticSurface, MappedSurface, TriangulatedSurface
 
 pytestmark = pytest.mark.fem
 
@@ -57,3 +57,28 @@ def test_triangulated_surface_validation():
     assert np.allclose(s.snap(q), cen)                                     # back onto them
     with pytest.raises(ValueError):
         TriangulatedSurface(xs, faces + len(xs))
+
+
+def test_mapped_surface_snaps_onto_the_smooth_map():
+    """The analytic curved capsule given as a plain map: chord midpoints of its fine triangulation
+    go exactly onto the smooth surface, near where they were, and s(x) inverts the map."""
+    exact = AnalyticSurface(CapsuleShape("curved", 4.8, 0.36), 0.4, 1.1)
+    surf = MappedSurface(exact.from_sphere, stl_level=4)
+    x, faces = surf.triangulation()
+    assert len(faces) == 20 * 4 ** 4
+    mid = (x[faces[:, 0]] + x[faces[:, 1]]) / 2
+    snapped = surf.snap(mid)
+    assert np.abs(_implicit(exact, snapped)).max() < 1e-12         # on the smooth surface
+    assert np.abs(snapped - mid).max() < 2e-3                      # a small move (chord sagitta)
+    s = icosphere(3)[0]
+    assert np.abs(surf.to_sphere(exact.from_sphere(s)) - s).max() < 1e-12   # nodes: exact
+    assert 0.5 * exact.a < surf.radius < 2 * exact.a        # a rough estimate (default h_s only)
+
+
+def test_mapped_surface_validation():
+    with pytest.raises(ValueError, match="callable"):
+        MappedSurface(np.eye(3))
+    with pytest.raises(ValueError, match="stl_level"):
+        MappedSurface(lambda s: s, stl_level=9)
+    with pytest.raises(ValueError, match="finite"):
+        MappedSurface(lambda s: s[:, :2])
