@@ -374,7 +374,8 @@ def orbit_comparison(shape_name, levels, rigid_mesh, Ca=ORBIT_CA, alpha=ORBIT_ST
     shape = SHAPES[shape_name]
     R, S, info = fem_rigid_resistance(shape, rigid_mesh)
     straight = shape_name == "prolate"
-    out = {"shape": shape_name, "Ca": Ca, "alpha": alpha, "beta": beta, "bim": {}, "diff": {}}
+    out = {"shape": shape_name, "Ca": Ca, "alpha": alpha, "beta": beta, "bim": {}, "diff": {},
+           "curves": {"bim_p": {}}}        # p(t) every 0.5 (1/γ̇), for the report's figure
     t_fem = None
     for L in levels:
         t, p, _, run = bim_orbit(shape, L, Ca, alpha, beta)
@@ -382,8 +383,11 @@ def orbit_comparison(shape_name, levels, rigid_mesh, Ca=ORBIT_CA, alpha=ORBIT_ST
             t_fem = t
             p_fem, _ = fem_rigid_orbit(R, S, alpha, beta, t_fem)
             out["fem"] = dict(orbit_constants(t_fem, p_fem, straight), **info)
+            out["curves"].update(t=t[::10].tolist(), fem_p=p_fem[::10].tolist())
         c = dict(orbit_constants(t, p, straight), **run)
         out["bim"][int(L)] = c
+        out["curves"]["bim_p"][int(L)] = np.column_stack(
+            [np.interp(t_fem[::10], t, p[:, k]) for k in range(3)]).tolist()
         keys = ("period", "ell", "C") if straight else ("period", "ell", "C_eff", "l_eff")
         out["diff"][int(L)] = {k: float(c[k] / out["fem"][k] - 1.0) for k in keys}
     return out

@@ -71,14 +71,15 @@ def sphere_single_layer_checks(levels):
 def taylor_checks(levels, cas):
     """Taylor deformation D(γ̇t = 8) of a neo-Hookean sphere within 5 % of the published mean."""
     from .taylor import deformation_check
-    out = []
+    out, rows = [], []
     for L in levels:
         for ca in cas:
             r = deformation_check(ca, level=L)
+            rows.append({"Ca_pub": ca, "Ca_G": r["Ca_G"], "level": L, "D": r["D"], "reference": r["reference"]})
             out.append(make_check(f"Taylor D, sphere NH, Ca_pub {ca} (Ca_G {r['Ca_G']:g}), level {L}",
                                   r["D"], r["reference"], 0.05, "rel",
                                   note=f"published {r['published']}; Ca_G = 3 Ca_pub (E_s = 3G)"))
-    return out
+    return out, rows
 
 
 def rigid_jeffery_checks(levels, r_ps=(2.0, 4.8)):
@@ -125,14 +126,18 @@ def validation_groups(quick=True):
     def rigid_group():
         checks, r = rigid_jeffery_checks(levels)
         rigid.update(r)
-        return checks, {}
+        return checks, {"rigid_runs": [dict(v, r_p=k[0], level=k[1]) for k, v in r.items()]}
+
+    def taylor_group():
+        checks, rows = taylor_checks(levels, (0.1,) if quick else (0.05, 0.1, 0.2))
+        return checks, {"taylor_runs": rows}
 
     def deformable_group():
         checks, rows = deformable_jeffery_checks(levels, rigid)
         return checks, {"jeffery_runs": rows}
 
     groups = [("sphere single layer", lambda: (sphere_single_layer_checks((2, 3) if quick else (2, 3, 4)), {})),
-              ("Taylor deformation", lambda: (taylor_checks(levels, (0.1,) if quick else (0.05, 0.1, 0.2)), {})),
+              ("Taylor deformation", taylor_group),
               ("rigid spheroid (BIM)", rigid_group),
               ("deformable straight capsules vs Jeffery", deformable_group)]
     try:
