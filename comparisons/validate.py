@@ -150,30 +150,52 @@ def validation_groups(quick=True):
 
 
 def run_validation(quick=True, on_group=None):
-    """Run every group of checks; on_group(checks so far, extra) is called after each group."""
-    checks, extra = [], {}
+    """Run every group of checks; on_group(checks so far, extra) is called after each group.
+    extra["groups"] lists each group's title and the names of its checks (the report's sections)."""
+    checks, extra = [], {"groups": []}
     for title, fn in validation_groups(quick):
         c, e = fn()
         checks += c
         extra.update(e)
+        extra["groups"].append({"title": title, "checks": [x.name for x in c]})
         if on_group is not None:
             on_group(checks, extra)
     return checks, extra
 
 
-def write_report(checks, extra, folder="validation", command="capsule validate"):
-    """validation/summary.json ({"checks": [...]}) and validation/report.md (a table)."""
-    summary = {"command": command, "checks": [asdict(c) for c in checks], **extra,
-               "passed": all(c.passed for c in checks)}
-    write_text_atomic(os.path.join(folder, "summary.json"), json.dumps(summary, indent=2))
-    lines = [f"# Validation report", "", f"Regenerate with `{command}`.", "",
-             f"{sum(c.passed for c in checks)} of {len(checks)} checks passed.", "",
-             "| check | value | reference | tolerance | pass |", "|---|---|---|---|---|"]
+def _table(checks):
+    lines = ["| check | value | reference | tolerance | pass |", "|---|---|---|---|---|"]
     for c in checks:
         tol = {"rel": f"±{c.tolerance:.1%} rel", "max": f"≤ {c.tolerance:.3g}", "abs": f"±{c.tolerance:.3g}"}[c.kind]
         lines.append(f"| {c.name} | {c.value:.5g} | {c.reference:.5g} | {tol} | {'yes' if c.passed else '**NO**'} |")
+    return lines
+
+
+def write_report(checks, extra, folder="validation", command="capsule validate"):
+    """validation/summary.json ({"checks": [...]}), validation/report.md (a table per group of
+    checks, then the notes and the figures of comparisons.validation_figures)."""
+    summary = {"command": command, "checks": [asdict(c) for c in checks], **extra,
+               "passed": all(c.passed for c in checks)}
+    write_text_atomic(os.path.join(folder, "summary.json"), json.dumps(summary, indent=2))
+    return write_report_md(summary, folder)
+
+
+def write_report_md(summary, folder="validation"):
+    """report.md and figures/ of folder from a summary dictionary (as summary.json holds it)."""
+    from .validation_figures import write_figures
+    checks = [Check(**c) for c in summary["checks"]]
+    wall = f" in {summary['wall_s'] / 60:.1f} min" if "wall_s" in summary else ""
+    lines = ["# Validation report", "", f"Regenerate with `{summary['command']}`.", "",
+             f"{sum(c.passed for c in checks)} of {len(checks)} checks passed{wall}.", ""]
+    by_name = {c.name: c for c in checks}
+    groups = summary.get("groups") or [{"title": "checks", "checks": list(by_name)}]
+    for g in groups:
+        lines += [f"## {g['title']}", ""] + _table([by_name[n] for n in g["checks"] if n in by_name]) + [""]
     notes = [f"- {c.name}: {c.note}" for c in checks if c.note]
     if notes:
-        lines += ["", "## Notes", ""] + notes
-    write_text_atomic(os.path.join(folder, "report.md"), "\n".join(lines) + "\n")
+        lines += ["## Notes", ""] + notes + [""]
+    figs = write_figures(summary, folder)
+    if figs:
+        lines += ["## Figures", ""] + [f"![{name}]({rel})" for name, rel in figs] + [""]
+    write_text_atomic(os.path.join(folder, "report.md"), "\n".join(lines))
     return summary
