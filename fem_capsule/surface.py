@@ -185,6 +185,13 @@ class ClosestPoint:
         return point, tri, lam_best
 
 
+def radius_estimate(points):
+    """Equatorial radius estimate √(3 λ₂) of surface nodes (N, 3), λ₂ the middle eigenvalue of
+    their covariance (roughly right for finely and evenly meshed ellipsoids; sets the default h_s)."""
+    lam = np.linalg.eigvalsh(np.cov(np.asarray(points).T))
+    return float(np.sqrt(3.0 * lam[1]))
+
+
 @dataclass(frozen=True)
 class TriangulatedSurface:
     """A closed, outward-oriented triangulation used as the surface itself (flat triangles).
@@ -208,10 +215,8 @@ class TriangulatedSurface:
 
     @property
     def radius(self) -> float:
-        """Equatorial radius estimate √(3 λ₂), λ₂ the middle eigenvalue of the nodes' covariance
-        (exact for the nodes of a finely and evenly meshed ellipsoid's middle semi-axis, roughly)."""
-        lam = np.linalg.eigvalsh(np.cov(self.points.T))
-        return float(np.sqrt(3.0 * lam[1]))
+        """Equatorial radius estimate of the nodes (units of c, see radius_estimate)."""
+        return radius_estimate(self.points)
 
     def size_expression(self, h_s: float, per_radius: int):
         """None: no analytic curvature here (gmsh estimates it from the triangles, if asked)."""
@@ -260,9 +265,8 @@ class MappedSurface:
 
     @property
     def radius(self) -> float:
-        """Equatorial radius estimate of the fine triangulation (as TriangulatedSurface.radius)."""
-        lam = np.linalg.eigvalsh(np.cov(self._points.T))
-        return float(np.sqrt(3.0 * lam[1]))
+        """Equatorial radius estimate of the fine triangulation (units of c, see radius_estimate)."""
+        return radius_estimate(self._points)
 
     def size_expression(self, h_s: float, per_radius: int):
         """None: no analytic curvature here (gmsh estimates it from the triangles, if asked)."""
