@@ -240,6 +240,10 @@ class MappedSurface:
     smooth surface itself, x → X(s(x)), s(x) the unit-sphere parameter of the closest point of that
     triangulation (barycentric in s, normalised).
 
+    Snapped points lie on X exactly; s(x) itself is the closest triangle's blend, within O(h²)
+    (h the fine triangles' size) of the closest point's parameter, so snapping twice moves a
+    point tangentially by that much (≈ 1e-4 c at stl_level 5: the mesh log's "left off the surface").
+
     map : callable, s (N, 3) unit vectors → x (N, 3), units of c; smooth and one-to-one, with
           outward orientation (X(s) turns like s)
     stl_level : icosphere level of the fine triangulation (5 → 20 480 triangles), 3..7
