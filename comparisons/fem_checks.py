@@ -283,15 +283,21 @@ def fem_rigid_resistance(shape, mesh_params):
     return res.resistance, res.strain, info
 
 
-def rigid_spin(R, S, Q):
+def rigid_spin(R, S, Q, M=None):
     """Spin Ω (3,) (units γ̇) of the free rigid body turned by Q (rest → world) in u∞ = (y, 0, 0).
 
     The rest-frame resistance is kept; the shear is turned into the body frame instead:
     Ω = ω∞ + Q [ℛ⁻¹ Σ e(Qᵀ E∞ Q)]_{4:6} (same as fem_capsule.free_motion_at, cheaper).
+    M: the constant rows [ℛ⁻¹ Σ]_{4:6} (3, 5), if precomputed (spin_matrix(R, S)).
     """
     from fem_capsule.rigid import SHEAR_E, SHEAR_OMEGA, strain_coefficients
-    rel = np.linalg.solve(R, S @ strain_coefficients(Q.T @ SHEAR_E @ Q))
-    return SHEAR_OMEGA + Q @ rel[3:]
+    M = spin_matrix(R, S) if M is None else M
+    return SHEAR_OMEGA + Q @ (M @ strain_coefficients(Q.T @ SHEAR_E @ Q))
+
+
+def spin_matrix(R, S):
+    """[ℛ⁻¹ Σ]_{4:6} (3, 5): the body-frame spin per unit of each strain basis coefficient."""
+    return np.linalg.solve(R, S)[3:]
 
 
 def fem_rigid_orbit(R, S, alpha, beta, t, rtol=1e-10, atol=1e-12):
@@ -300,10 +306,11 @@ def fem_rigid_orbit(R, S, alpha, beta, t, rtol=1e-10, atol=1e-12):
     Returns p (T, 3) = Q x̂ (tip to tip) and n (T, 3) = Q ŷ (body normal), DOP853 with rtol.
     """
     from scipy.integrate import solve_ivp
+    M = spin_matrix(R, S)                       # constant: one solve, not one per evaluation
 
     def rhs(_, y):
         Q = y.reshape(3, 3)
-        return np.cross(rigid_spin(R, S, Q), Q.T).T.ravel()      # columns q_k → Ω × q_k
+        return np.cross(rigid_spin(R, S, Q, M), Q.T).T.ravel()      # columns q_k → Ω × q_k
 
     t = np.asarray(t, dtype=float)
     sol = solve_ivp(rhs, (t[0], t[-1]), orientation_frame(alpha, beta).ravel(), t_eval=t,
