@@ -9,6 +9,11 @@ from .state import read_json
 from .tables import _fmt, _pm, _wall, drift_summary, sensitivity_table, summary_table
 
 
+def _started(rows):
+    """True when some case of a study has a run or an analysis on disk."""
+    return any(s is not None or info for _, s, info in rows)
+
+
 def render_index(entries, results_dir):
     """results/REPORT.md text. entries: [(study, rows, study.json or None)] in order."""
     L = ["# Results of every study", "",
@@ -19,7 +24,7 @@ def render_index(entries, results_dir):
          "| study | case | status | orbit | C_eff | ℓ_eff | Δθ⁺/θ̄ | Δθ⁻/θ̄ | drift | converged | wall |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for study, rows, doc in entries:
-        if doc is None:
+        if doc is None and not _started(rows):
             L.append(f"| [{study.name}](#{study.name}) | – | not run | – | – | – | – | – | – | – | – |")
             continue
         for c, s, info in rows:
@@ -38,13 +43,20 @@ def render_index(entries, results_dir):
         L += [f"## {study.name}", "", f"**{study.title}.** {study.description}", ""]
         if study.reproduces:
             L += [f"Reproduces: {study.reproduces}.", ""]
-        if doc is None:
+        if doc is None and not _started(rows):
             L += [f"Not run yet: `capsule study {study.name}`.", ""]
             continue
         total = sum(((info or {}).get("wall_s_total") or 0.0) for _, _, info in rows)
-        L += [f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
-              f"full report: [{study.name}/report.md]({study.name}/report.md).", "",
-              summary_table(rows), ""]
+        if doc is None:                     # under way: the cases analysed so far
+            done = sum(1 for _, s, _ in rows if s is not None)
+            L += [f"In progress: {done} of {len(rows)} cases analysed (simulation wall time so far "
+                  f"{total:.0f} s); `capsule study {study.name}` resumes it and writes its report.", "",
+                  summary_table(rows), ""]
+            doc = {}
+        else:
+            L += [f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
+                  f"full report: [{study.name}/report.md]({study.name}/report.md).", "",
+                  summary_table(rows), ""]
         if study.report.reference:
             L += [sensitivity_table(rows, study.report.reference), ""]
         for name, paths in (doc.get("figures") or {}).items():
