@@ -347,3 +347,13 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
         assert msg in capsys.readouterr().err, argv
     assert capsule(["study", path, "--dry-run"]) == 0
     assert "slow" in capsys.readouterr().out
+
+
+def test_block_scatter_of_wandering_blocks():
+    from comparisons.study.tables import block_scatter
+    blocks = [{"t0": 0, "t1": 1, "C_eff": 3.0}, {"t0": 1, "t1": 2, "C_eff": 2.0},
+              {"t0": 2, "t1": 3, "C_eff": 2.5}, {"t0": 3, "t1": 4, "C_eff": 2.5}]
+    assert block_scatter(blocks) == pytest.approx(np.std([3.0, 2.0, 2.5, 2.5], ddof=1) / 2.5)
+    assert block_scatter(blocks[:1]) is None
+    assert block_scatter([{"fit_tumbling": True, "C_eff": None}] * 3) is None
+    assert block_scatter(blocks[2:]) == 0.0        # the last two agree: the rule passes, scatter 0

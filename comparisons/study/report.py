@@ -37,7 +37,9 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
           f"over {study.analysis.blocks} blocks, tolerance {study.analysis.tol:.0%}"
           + (f"; unconverged runs extended by {study.analysis.extend_by:g} up to γ̇t = {study.analysis.t_max:g}"
              if study.analysis.extend_by else "") + ".", "",
-          f"Generated {generated or _now()}" + (f"; this call took {wall_s:.0f} s of wall time" if wall_s else "")
+          f"Generated {generated or _now()}; simulation wall time of all cases "
+          f"{sum(((info or {}).get('wall_s_total') or 0.0) for _, _, info in rows):.0f} s"
+          + (f" (this call {wall_s:.0f} s)" if wall_s else "")
           + ". Every number is read from the cases' analysis.json.", "",
           "## Summary", "", summary_table(rows), ""]
     if study.report.reference:

@@ -174,8 +174,21 @@ def convergence_table(rows):
                           + ("∞" if b.get("fit_tumbling") else f"{_fmt(b.get('C_eff'))} / {_fmt(b.get('l_eff'))}")
                           for b in conv["blocks"])
         out.append(f"| {c.name} | {cells} | {_fmt(conv.get('rel_change_C'), '.3g')} | "
-                   f"{_fmt(conv.get('rel_change_l'), '.3g')} | {conv.get('verdict')} |")
+                   f"{_fmt(conv.get('rel_change_l'), '.3g')} | {_fmt(block_scatter(conv['blocks']), '.2g')} | "
+                   f"{conv.get('verdict')} |")
     if not out:
         return ""
-    return ("| case | C_eff / ℓ_eff per block (γ̇t) | ΔC/C last two | Δℓ/ℓ last two | verdict |\n"
-            "|---|---|---|---|---|\n" + "\n".join(out) + "\n")
+    return ("| case | C_eff / ℓ_eff per block (γ̇t) | ΔC/C last two | Δℓ/ℓ last two | C_eff scatter σ/mean, all blocks | verdict |\n"
+            "|---|---|---|---|---|---|\n" + "\n".join(out) + "\n")
+
+
+def block_scatter(blocks):
+    """Sample standard deviation / mean of the finite C_eff of the blocks (None if fewer than 2):
+    a check on the last-two-blocks rule when the block values wander."""
+    vals = [b["C_eff"] for b in blocks
+            if not b.get("fit_tumbling") and isinstance(b.get("C_eff"), (int, float)) and math.isfinite(b["C_eff"])]
+    if len(vals) < 2:
+        return None
+    mean = sum(vals) / len(vals)
+    var = sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)
+    return math.sqrt(var) / mean
