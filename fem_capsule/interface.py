@@ -56,11 +56,7 @@ def nodal_traction(x, faces, values):
     nodes x (N, 3), evaluated at the closest point of the triangulation to each query point."""
     closest = ClosestPoint(x, faces)
     values = np.asarray(values, dtype=float)
-
-    def f(q):
-        _, tri, lam = closest(q)
-        return np.einsum("nk,nkj->nj", lam, values[closest.faces[tri]])
-    return f
+    return lambda q: closest.interpolate(q, values)
 
 
 @dataclass

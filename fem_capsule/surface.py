@@ -184,6 +184,12 @@ class ClosestPoint:
             best[better], point[better], tri[better], lam_best[better] = dist[better], p[better], t[better], lam[better]
         return point, tri, lam_best
 
+    def interpolate(self, q, values):
+        """Nodal values (N, k) blended linearly over the triangle closest to each query point
+        q (M, 3), with the closest point's barycentric weights: (M, k)."""
+        _, tri, lam = self(q)
+        return np.einsum("nk,nkj->nj", lam, np.asarray(values)[self.faces[tri]])
+
 
 def radius_estimate(points):
     """Equatorial radius estimate √(3 λ₂) of surface nodes (N, 3), λ₂ the middle eigenvalue of
@@ -283,8 +289,7 @@ class MappedSurface:
     def to_sphere(self, x):
         """Unit-sphere parameter s (N, 3) of points x near the surface (closest triangle of the fine
         triangulation, its corners' s blended with the barycentric weights, normalised)."""
-        _, tri, lam = self._closest(np.asarray(x, dtype=float))
-        s = np.einsum("nk,nkj->nj", lam, self._s[self._faces[tri]])
+        s = self._closest.interpolate(x, self._s)
         return s / np.linalg.norm(s, axis=1, keepdims=True)
 
     def from_sphere(self, s):
