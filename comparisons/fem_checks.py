@@ -160,6 +160,11 @@ def fem_membrane_velocities(surface, mesh_params, tractions, points):
                  "mesh_seconds": box.stats.get("mesh_seconds")}
 
 
+def _stacked(point_sets):
+    """All levels' points in one array for one FEM evaluation: (vstack, split indices for np.split)."""
+    return np.vstack(point_sets), np.cumsum([len(p) for p in point_sets])[:-1]
+
+
 def velocity_comparison(shape_name, levels, mesh_params):
     """Item 2 (i)/(ii): BIM vs FEM u − u∞ on the BIM nodes of each level, for every case of
     velocity_cases(shape_name); one FEM solve per case (all levels' nodes at once).
@@ -171,8 +176,7 @@ def velocity_comparison(shape_name, levels, mesh_params):
     from fem_capsule import AnalyticSurface
     shape = SHAPES[shape_name]
     nodes = {L: bim_nodes(shape, L) for L in levels}
-    pts = np.vstack([nodes[L][0] for L in levels])
-    split = np.cumsum([len(nodes[L][0]) for L in levels])[:-1]
+    pts, split = _stacked([nodes[L][0] for L in levels])
     cases = velocity_cases(shape_name)
     fem, stats = fem_membrane_velocities(AnalyticSurface(shape), mesh_params,
                                          {k: v[0] for k, v in cases.items()}, pts)
@@ -251,15 +255,14 @@ def snapshot_comparison(levels, mesh_params, Ca=0.12, t_snap=3.0):
     from fem_capsule import MappedSurface
     X, load, info = smooth_snapshot(Ca=Ca, t_snap=t_snap)
     surface = MappedSurface(X, label=f"deformed curved capsule (Ca {Ca}, t = {t_snap})")
-    nodes = {L: icosphere(int(L)) for L in levels}
-    pts = np.vstack([X(nodes[L][0]) for L in levels])
-    split = np.cumsum([len(nodes[L][0]) for L in levels])[:-1]
+    spheres = {L: icosphere(int(L)) for L in levels}
+    nodes = {L: X(spheres[L][0]) for L in levels}
+    pts, split = _stacked([nodes[L] for L in levels])
     fem, stats = fem_membrane_velocities(surface, mesh_params,
                                          {"own forces": lambda q: load(surface.to_sphere(q))}, pts)
     rows = []
     for L, u_fem in zip(levels, np.split(fem["own forces"], split)):
-        s, faces = nodes[L]
-        x = X(s)
+        (s, faces), x = spheres[L], nodes[L]
         u_bim = single_layer(x, np.asarray(faces), load(s))
         rows.append({"shape": "curved (deformed snapshot)", "case": f"Ca {Ca}, t = {t_snap}", "level": int(L),
                      "n_nodes": len(x), "rel_l2": relative_l2(u_bim, u_fem),
