@@ -6,7 +6,7 @@ from bim_capsule.io.atomic import write_text_atomic
 from .report import study_rows
 from .spec import StudyError, default_studies_dir, list_study_ids, load_study
 from .state import read_json
-from .tables import _fmt, _pm, _wall, drift_summary, sensitivity_table, summary_table
+from .tables import _fmt, _pm, _wall, drift_summary, sensitivity_table, summary_table, total_wall_s
 
 
 def _started(rows):
@@ -46,20 +46,18 @@ def render_index(entries, results_dir):
         if doc is None and not _started(rows):
             L += [f"Not run yet: `capsule study {study.name}`.", ""]
             continue
-        total = sum(((info or {}).get("wall_s_total") or 0.0) for _, _, info in rows)
+        total = total_wall_s(rows)
         if doc is None:                     # under way: the cases analysed so far
             done = sum(1 for _, s, _ in rows if s is not None)
-            L += [f"In progress: {done} of {len(rows)} cases analysed (simulation wall time so far "
-                  f"{total:.0f} s); `capsule study {study.name}` resumes it and writes its report.", "",
-                  summary_table(rows), ""]
-            doc = {}
+            L.append(f"In progress: {done} of {len(rows)} cases analysed (simulation wall time so far "
+                     f"{total:.0f} s); `capsule study {study.name}` resumes it and writes its report.")
         else:
-            L += [f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
-                  f"full report: [{study.name}/report.md]({study.name}/report.md).", "",
-                  summary_table(rows), ""]
+            L.append(f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
+                     f"full report: [{study.name}/report.md]({study.name}/report.md).")
+        L += ["", summary_table(rows), ""]
         if study.report.reference:
             L += [sensitivity_table(rows, study.report.reference), ""]
-        for name, paths in (doc.get("figures") or {}).items():
+        for name, paths in ((doc or {}).get("figures") or {}).items():
             L += [f"![{study.name} {name}]({study.name}/{paths[0]})", ""]
         for c, s, _ in rows:
             for f in study.report.figures:

@@ -7,7 +7,7 @@ from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .plots import study_figures
 from .state import _now, read_json
-from .tables import convergence_table, observations, sensitivity_table, summary_table
+from .tables import convergence_table, observations, sensitivity_table, summary_table, total_wall_s
 
 
 def study_rows(study, results_dir):
@@ -38,7 +38,7 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
           + (f"; unconverged runs extended by {study.analysis.extend_by:g} up to γ̇t = {study.analysis.t_max:g}"
              if study.analysis.extend_by else "") + ".", "",
           f"Generated {generated or _now()}; simulation wall time of all cases "
-          f"{sum(((info or {}).get('wall_s_total') or 0.0) for _, _, info in rows):.0f} s"
+          f"{total_wall_s(rows):.0f} s"
           + (f" (this call {wall_s:.0f} s)" if wall_s else "")
           + ". Every number is read from the cases' analysis.json.", "",
           "## Summary", "", summary_table(rows), ""]

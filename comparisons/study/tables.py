@@ -31,6 +31,11 @@ def _wall(sec):
     return f"{sec:.0f} s" if sec < 120 else (f"{sec / 60:.0f} min" if sec < 7200 else f"{sec / 3600:.1f} h")
 
 
+def total_wall_s(rows):
+    """Simulation wall time (s) of a study's cases, extensions included (case.json's wall_s_total)."""
+    return sum(((info or {}).get("wall_s_total") or 0.0) for _, _, info in rows)
+
+
 def _deg(rad):
     return "–" if rad is None else f"{math.degrees(rad):.4g}°"
 
