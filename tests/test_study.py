@@ -238,7 +238,8 @@ def test_two_local_workers_then_skip_extend_resume_and_report(tmp_path):
     assert (soft["Ca"], soft["alpha"], soft["C"]) == (0.2, 0.3, 2.0)
     report = open(out["report"]).read()
     for needle in ("# Tiny test study", "| slow |", "| soft |", "## Sensitivity", "capsule study tiny",
-                   f"{soft['volume_change_max']:.2e}", "soft/figures/sphere.png", "figures/map_vs_Ca.png"):
+                   f"{soft['volume_change_max']:.2e}", "soft/figures/sphere.png", "figures/map_vs_Ca.png", "## Map",
+                   "| r_p \\ Ca | 0.1 | 0.2 |"):
         assert needle in report, needle
     doc = json.load(open(os.path.join(res_dir, "tiny", "study.json")))
     assert [c["case"] for c in doc["cases"]] == ["slow", "soft"]
@@ -357,3 +358,22 @@ def test_block_scatter_of_wandering_blocks():
     assert block_scatter(blocks[:1]) is None
     assert block_scatter([{"fit_tumbling": True, "C_eff": None}] * 3) is None
     assert block_scatter(blocks[2:]) == 0.0        # the last two agree: the rule passes, scatter 0
+
+
+def test_map_table_places_each_case_in_its_row_and_column():
+    from types import SimpleNamespace
+    from comparisons.study.tables import map_table
+
+    def row(Ca, K, C, conv=True, tumbling=False):
+        s = {"Ca": Ca, "K": K, "C_eff": C, "l_eff": 3.0 + K, "fit_success": not tumbling,
+             "fit_tumbling": tumbling, "convergence": {"converged": conv}}
+        return SimpleNamespace(name=f"{Ca}-{K}"), s, {}
+
+    rows = [row(0.03, 0.12, 2.24), row(0.06, 0.12, 4.89, conv=False), row(0.03, 0.48, 0.974),
+            row(0.06, 0.48, None, tumbling=True)]
+    text = map_table(rows, "membrane.Ca", "capsule.K", "C_eff").splitlines()
+    assert text[0] == "| K \\ Ca | 0.03 | 0.06 |"
+    assert text[2] == "| 0.12 | 2.24 | 4.89* |"          # not converged: starred
+    assert text[3] == "| 0.48 | 0.974 | ∞ |"             # rows sorted by K, tumbling as ∞
+    ell = map_table(rows[:1], "membrane.Ca", "capsule.K", "l_eff").splitlines()
+    assert ell[2] == "| 0.12 | 3.12 |"

@@ -36,7 +36,7 @@ S; S.load_study(...)`):
     runner.py    running: run_case (the worker's task), case_specs, plan_study, the local and Dask
                  executors, default_workers, run_study
     tables.py    markdown of the results: drift_summary, observations, summary_table,
-                 sensitivity_table, convergence_table (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
+                 sensitivity_table, convergence_table, map_table (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
     plots.py     study figures: plot_map, plot_convergence, plot_overview, study_figures
     report.py    a study's outputs: study_rows, study_command, render_study_report,
                  write_study_outputs (NAME/study.json, NAME/figures/, NAME/report.md)
@@ -60,7 +60,7 @@ from .state import (acquire_lock, config_difference, plan_case, read_json, relea
 from .analysis import (ORBIT_LOGROLL_CB, ORBIT_TUMBLING_CB, analyze_case, case_metadata,
                        classify_orbit, convergence)
 from .tables import (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT, convergence_table, drift_summary,
-                     observations, sensitivity_table, summary_table)
+                     map_table, observations, sensitivity_table, summary_table)
 from .plots import plot_convergence, plot_map, plot_overview, study_figures
 from .report import render_study_report, study_command, study_rows, write_study_outputs
 from .cost import COST_PER_UNIT, estimate_cost

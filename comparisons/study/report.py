@@ -7,7 +7,8 @@ from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .plots import study_figures
 from .state import _now, read_json
-from .tables import convergence_table, observations, sensitivity_table, summary_table, total_wall_s
+from .tables import (convergence_table, map_table, observations, sensitivity_table, summary_table,
+                     total_wall_s)
 
 
 def study_rows(study, results_dir):
@@ -42,6 +43,13 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
           + (f" (this call {wall_s:.0f} s)" if wall_s else "")
           + ". Every number is read from the cases' analysis.json.", "",
           "## Summary", "", summary_table(rows), ""]
+    if study.report.map:
+        x, g = study.report.map
+        names = {"C_eff": "C_eff", "l_eff": "ℓ_eff"}
+        L += ["## Map", "", f"Rows {g.split('.')[1]}, columns {x.split('.')[1]}; * marks a case whose "
+              "last two blocks still differ by more than the tolerance, – one not run or not fitted.", ""]
+        for q, qn in names.items():
+            L += [f"{qn}:", "", map_table(rows, x, g, q), ""]
     if study.report.reference:
         L += ["## Sensitivity", "", f"Each case against `{study.report.reference}`:", "",
               sensitivity_table(rows, study.report.reference), ""]

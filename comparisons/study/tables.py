@@ -197,3 +197,30 @@ def block_scatter(blocks):
     mean = sum(vals) / len(vals)
     var = sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)
     return math.sqrt(var) / mean
+
+
+def map_table(rows, x_key, group_key, quantity):
+    """Markdown matrix of one result over a two-axis study: one row per value of group_key, one
+    column per value of x_key (e.g. K against Ca). quantity is "C_eff" or "l_eff". Cells: the
+    fitted value, "∞" for in-plane tumbling, "–" when not run or not fitted, a trailing "*" when
+    the case's convergence check failed."""
+    cells, xs, gs = {}, set(), set()
+    for c, s, _ in rows:
+        p = _case_params(c, s)
+        x, g = p.get(x_key.split(".")[1]), p.get(group_key.split(".")[1])
+        xs.add(x)
+        gs.add(g)
+        if s is None:
+            continue
+        if s.get("fit_tumbling"):
+            v = "∞"
+        elif s.get("fit_success") and s.get(quantity) is not None:
+            v = _fmt(s[quantity], ".3g")
+        else:
+            continue
+        cells[(g, x)] = v + ("" if (s.get("convergence") or {}).get("converged") in (True, None) else "*")
+    xs, gs = sorted(xs), sorted(gs)
+    xn, gn = x_key.split(".")[1], group_key.split(".")[1]
+    head = f"| {gn} \\ {xn} | " + " | ".join(_fmt(x, "g") for x in xs) + " |\n" + "|---" * (len(xs) + 1) + "|\n"
+    return head + "\n".join(f"| {_fmt(g, 'g')} | " + " | ".join(cells.get((g, x), "–") for x in xs) + " |"
+                            for g in gs) + "\n"
