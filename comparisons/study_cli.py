@@ -59,13 +59,20 @@ def _cmd_list(args):
                 else f"{c['time_units']:g}–{c['time_units_max']:g}")
         hours = (f"{c['seconds'] / 3600:.1f}" if c["seconds"] == c["seconds_max"]
                  else f"{c['seconds'] / 3600:.1f}–{c['seconds_max'] / 3600:.1f}")
-        rows.append((sid, st.title, str(c["cases"]), span, hours, f"{done}/{c['cases']}"))
-    head = ("study", "title", "cases", "γ̇t (all cases)", "CPU-h est.", "analysed")
+        m = S.measured_rate(st, args.results)
+        rate = m["per_unit"] or args.cost_per_unit
+        rows.append((sid, st.title, str(c["cases"]), span, hours, f"{done}/{c['cases']}",
+                     f"{m['wall_s'] / 3600:.1f}", f"{m['per_unit']:.2g}" if m["per_unit"] else "–",
+                     f"{m['units_left'] * rate / 3600:.1f}"))
+    head = ("study", "title", "cases", "γ̇t (all cases)", "CPU-h est.", "analysed", "h run",
+            "s/γ̇t run", "h left")
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     for r in [head] + rows:
         print("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip())
-    print(f"(CPU-h: {args.cost_per_unit:g} s per γ̇t at level 2, × (nodes/162)² at other levels; "
-          f"an estimate. Divide by the workers for wall time.)")
+    print(f"(CPU-h est.: {args.cost_per_unit:g} s per γ̇t at level 2, × (nodes/162)² at other levels. "
+          f"h run: the wall time of the runs recorded in results/, s/γ̇t run: per level-2 γ̇t; "
+          f"h left: the γ̇t still to run to t_end (no extensions) at the measured rate, else at "
+          f"{args.cost_per_unit:g} s. Divide by the workers for wall time.)")
     return 0
 
 

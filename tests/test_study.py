@@ -326,7 +326,7 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
     assert s["level"] == 1 and s["t_end"] == 0.05 and "scaled" in s["window_note"]
     assert capsule(["study", "list", "--studies", str(studies), "--results", "results-quick"]) == 0
     listing = capsys.readouterr().out
-    assert "tiny" in listing and "1/2" in listing
+    assert "tiny" in listing and "1/2" in listing and "s/γ̇t run" in listing
     assert capsule(["study", "report", "--studies", str(studies), "--results", "results-quick"]) == 0
     text = open(tmp_path / "results-quick" / "REPORT.md").read()
     assert "capsule study report" in text and "capsule study tiny --quick 0.05 --cases slow" in text
@@ -377,3 +377,19 @@ def test_map_table_places_each_case_in_its_row_and_column():
     assert text[3] == "| 0.48 | 0.974 | ∞ |"             # rows sorted by K, tumbling as ∞
     ell = map_table(rows[:1], "membrane.Ca", "capsule.K", "l_eff").splitlines()
     assert ell[2] == "| 0.12 | 3.12 |"
+
+
+def test_measured_rate_from_the_case_histories(tmp_path):
+    study = S.load_study(write_study(tmp_path / "studies"))          # two level-1 cases, t_end 0.1
+    res = tmp_path / "results"
+    assert S.measured_rate(study, str(res))["per_unit"] is None       # nothing run yet
+    d = res / "tiny" / "slow"
+    d.mkdir(parents=True)
+    (d / "case.json").write_text(json.dumps({"history": [
+        {"action": "new", "t_from": 0.0, "t_to": 0.06, "wall_s": 3.0},
+        {"action": "resume", "t_from": 0.06, "t_to": 0.1, "wall_s": 1.0}]}))
+    f = (42 / 162) ** 2                                                 # level 1 against level 2
+    m = S.measured_rate(study, str(res))
+    assert m["wall_s"] == pytest.approx(4.0) and m["units"] == pytest.approx(0.1 * f)
+    assert m["per_unit"] == pytest.approx(4.0 / (0.1 * f))
+    assert m["units_left"] == pytest.approx(0.1 * f)                   # "soft" still to run

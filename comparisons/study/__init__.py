@@ -40,7 +40,7 @@ S; S.load_study(...)`):
     plots.py     study figures: plot_map, plot_convergence, plot_overview, study_figures
     report.py    a study's outputs: study_rows, study_command, render_study_report,
                  write_study_outputs (NAME/study.json, NAME/figures/, NAME/report.md)
-    cost.py      estimate_cost (COST_PER_UNIT): γ̇t and wall time of a study
+    cost.py      estimate_cost (COST_PER_UNIT), measured_rate: γ̇t and wall time of a study
     index.py     results/REPORT.md: render_index, write_index
 
 Imports: spec, state ← analysis ← tables ← report (with plots) ← runner, index; cost stands alone.
@@ -63,12 +63,12 @@ from .tables import (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT, convergence_table, dr
                      map_table, observations, sensitivity_table, summary_table)
 from .plots import plot_convergence, plot_map, plot_overview, study_figures
 from .report import render_study_report, study_command, study_rows, write_study_outputs
-from .cost import COST_PER_UNIT, estimate_cost
+from .cost import COST_PER_UNIT, estimate_cost, measured_rate
 from .index import render_index, write_index
 from .runner import case_specs, default_workers, plan_study, run_case, run_study
 
 __all__ = ["StudyError", "AnalysisSpec", "ReportSpec", "Case", "Study", "parse_study", "load_study",
            "expand_grid", "set_override", "resolve_config", "parse_sets", "select_cases", "quick_sets",
            "plan_case", "run_case", "run_study", "classify_orbit", "convergence", "observations",
-           "write_study_outputs", "write_index", "estimate_cost", "list_study_ids", "study_path",
+           "write_study_outputs", "write_index", "estimate_cost", "measured_rate", "list_study_ids", "study_path",
            "default_studies_dir", "STUDY_ORDER"]

@@ -1,18 +1,24 @@
-"""The estimated cost of a study: γ̇t over its cases and the wall time it takes."""
+"""The estimated cost of a study: γ̇t over its cases and the wall time it takes, from a fixed rate
+or from the rate its finished runs measured."""
+import os
 
 COST_PER_UNIT = 1.0                     # s of wall time per γ̇t, implicit, level 2 (lead's estimate)
+
+
+def _level_factor(level):
+    """Cost of a γ̇t at `level` relative to level 2: (nodes/162)², the BIM's dense N² interactions."""
+    return ((10 * 4 ** level + 2) / 162.0) ** 2
 
 
 def estimate_cost(study, cost_per_unit=COST_PER_UNIT):
     """Cost of a study: γ̇t summed over cases (min: as written; max: with extension to t_max),
     and the wall-time estimate in seconds assuming cost_per_unit s per γ̇t at level 2, scaled
-    by (nodes/162)² for other levels (the BIM's dense N² interactions). Returns a dict."""
+    by (nodes/162)² for other levels. Returns a dict."""
     from bim_capsule.io.config import parse_config
     units = units_max = secs = secs_max = 0.0
     for c in study.cases:
         cfg = parse_config(c.config)
-        n = 10 * 4 ** cfg.capsule.level + 2
-        f = (n / 162.0) ** 2
+        f = _level_factor(cfg.capsule.level)
         t = cfg.run.t_end
         tm = max(t, study.analysis.t_max or t) if study.analysis.extend_by else t
         units += t
@@ -21,3 +27,29 @@ def estimate_cost(study, cost_per_unit=COST_PER_UNIT):
         secs_max += tm * f * cost_per_unit
     return {"cases": len(study.cases), "time_units": units, "time_units_max": units_max,
             "seconds": secs, "seconds_max": secs_max}
+
+
+def measured_rate(study, results_dir):
+    """What the study's runs so far cost, from each case.json's history: {"wall_s": wall time of all
+    recorded runs (s), "units": the γ̇t they covered, weighted to level 2 by (nodes/162)²,
+    "per_unit": wall_s / units (s per level-2 γ̇t) or None when nothing has run, "units_left": the
+    level-2-weighted γ̇t still to run up to each case's t_end (extensions not counted)}.
+    A run killed before it recorded its history counts as not run."""
+    from bim_capsule.io.config import parse_config
+    from .state import read_json
+    wall = units = left = 0.0
+    for c in study.cases:
+        cfg = parse_config(c.config)
+        info = read_json(os.path.join(results_dir, study.name, c.name, "case.json")) or {}
+        f = _level_factor(cfg.capsule.level)
+        t_done = 0.0
+        for h in info.get("history") or []:
+            if h.get("t_to") is None or h.get("t_from") is None:
+                continue
+            t_done = max(t_done, h["t_to"])
+            if h.get("wall_s"):
+                wall += h["wall_s"]
+                units += (h["t_to"] - h["t_from"]) * f
+        left += max(0.0, cfg.run.t_end - t_done) * f
+    return {"wall_s": wall, "units": units, "per_unit": wall / units if units > 0 else None,
+            "units_left": left}
