@@ -393,3 +393,21 @@ def test_measured_rate_from_the_case_histories(tmp_path):
     assert m["wall_s"] == pytest.approx(4.0) and m["units"] == pytest.approx(0.1 * f)
     assert m["per_unit"] == pytest.approx(4.0 / (0.1 * f))
     assert m["units_left"] == pytest.approx(0.1 * f)                   # "soft" still to run
+
+
+def test_block_trend_tells_a_drifting_orbit_from_a_steady_one():
+    from comparisons.study.tables import block_trend, convergence_table
+    drifting = [5.76, 6.55, 7.87, 8.48]                     # C_eff rising block by block
+    blocks = [{"C_eff": v} for v in drifting]
+    slope = np.polyfit(np.arange(4), drifting, 1)[0]
+    assert block_trend(blocks) == pytest.approx(3 * slope / np.mean(drifting))
+    assert block_trend(blocks) > 0.3
+    assert block_trend([{"C_eff": 2.5}] * 4) == 0.0         # steady
+    assert block_trend(blocks[:2]) is None                  # too few blocks for a trend
+    assert block_trend([{"C_eff": 1.0}, {"fit_tumbling": True, "C_eff": None}, {"C_eff": 2.0}]) is None
+
+    from types import SimpleNamespace
+    conv = {"blocks": [dict(b, t0=i, t1=i + 1, l_eff=3.0) for i, b in enumerate(blocks)],
+            "rel_change_C": 0.07, "rel_change_l": 0.0, "verdict": "v"}
+    table = convergence_table([(SimpleNamespace(name="drift"), {"convergence": conv}, {})])
+    assert "C_eff trend over the window" in table and f"| {block_trend(blocks):+.2g} |" in table

@@ -57,7 +57,10 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
     if ct:
         L += ["## Convergence of C_eff", "",
               "The window's samples are split into successive equal blocks and the Jeffery orbit "
-              "is fitted in each; the window is long enough when the last two blocks agree.", "", ct, ""]
+              "is fitted in each; the window is long enough when the last two blocks agree. Over all blocks, "
+              "the trend (the least-squares line's change across the window, over the mean) shows an orbit "
+              "that still drifts, the scatter (σ/mean) one that wanders about its mean; the rule sees "
+              "neither.", "", ct, ""]
     if figures:
         L += ["## Study figures", ""]
         for name, paths in figures.items():

@@ -180,11 +180,27 @@ def convergence_table(rows):
                           for b in conv["blocks"])
         out.append(f"| {c.name} | {cells} | {_fmt(conv.get('rel_change_C'), '.3g')} | "
                    f"{_fmt(conv.get('rel_change_l'), '.3g')} | {_fmt(block_scatter(conv['blocks']), '.2g')} | "
+                   f"{_fmt(block_trend(conv['blocks']), '+.2g')} | "
                    f"{conv.get('verdict')} |")
     if not out:
         return ""
-    return ("| case | C_eff / ℓ_eff per block (γ̇t) | ΔC/C last two | Δℓ/ℓ last two | C_eff scatter σ/mean, all blocks | verdict |\n"
-            "|---|---|---|---|---|---|\n" + "\n".join(out) + "\n")
+    return ("| case | C_eff / ℓ_eff per block (γ̇t) | ΔC/C last two | Δℓ/ℓ last two | C_eff scatter σ/mean, all blocks "
+            "| C_eff trend over the window, Δ/mean | verdict |\n"
+            "|---|---|---|---|---|---|---|\n" + "\n".join(out) + "\n")
+
+
+def block_trend(blocks):
+    """Linear trend of the finite block C_eff over the window: least-squares slope per block times
+    (blocks − 1), divided by the mean (None if fewer than 3 blocks). A steady drift of the orbit
+    (C_eff rising block after block) shows here; a wandering one mostly in block_scatter."""
+    vals = [b["C_eff"] for b in blocks
+            if not b.get("fit_tumbling") and isinstance(b.get("C_eff"), (int, float)) and math.isfinite(b["C_eff"])]
+    n = len(vals)
+    if n < 3:
+        return None
+    xm, ym = (n - 1) / 2.0, sum(vals) / n
+    slope = sum((i - xm) * (v - ym) for i, v in enumerate(vals)) / sum((i - xm) ** 2 for i in range(n))
+    return slope * (n - 1) / ym
 
 
 def block_scatter(blocks):
