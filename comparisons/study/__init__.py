@@ -39,7 +39,7 @@ S; S.load_study(...)`):
                  sensitivity_table, convergence_table, block_scatter, block_trend, map_table
                  (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
     plots.py     study figures: plot_map, plot_convergence, plot_overview, study_figures
-    report.py    a study's outputs: study_rows, study_command, render_study_report,
+    report.py    a study's outputs: study_rows, study_command, map_lines, render_study_report,
                  write_study_outputs (NAME/study.json, NAME/figures/, NAME/report.md)
     cost.py      estimate_cost (COST_PER_UNIT), measured_rate: γ̇t and wall time of a study
     index.py     results/REPORT.md: render_index, write_index

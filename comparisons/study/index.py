@@ -3,7 +3,7 @@ import os
 
 from bim_capsule.io.atomic import write_text_atomic
 
-from .report import study_rows
+from .report import map_lines, study_rows
 from .spec import StudyError, default_studies_dir, list_study_ids, load_study
 from .state import read_json
 from .tables import _fmt, _pm, _wall, drift_summary, sensitivity_table, summary_table, total_wall_s
@@ -54,7 +54,7 @@ def render_index(entries, results_dir):
         else:
             L.append(f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
                      f"full report: [{study.name}/report.md]({study.name}/report.md).")
-        L += ["", summary_table(rows), ""]
+        L += ["", summary_table(rows), ""] + map_lines(study, rows)
         if study.report.reference:
             L += [sensitivity_table(rows, study.report.reference), ""]
         for name, paths in ((doc or {}).get("figures") or {}).items():

@@ -26,6 +26,18 @@ def study_command(study, sets=None):
     return cmd
 
 
+def map_lines(study, rows):
+    """Markdown lines of a two-axis study's C_eff and ℓ_eff matrices ([report] map), or []."""
+    if not study.report.map:
+        return []
+    x, g = study.report.map
+    L = [f"Rows {g.split('.')[1]}, columns {x.split('.')[1]}; * marks a case whose last two blocks "
+         "still differ by more than the tolerance, – one not run or not fitted.", ""]
+    for q, qn in (("C_eff", "C_eff"), ("l_eff", "ℓ_eff")):
+        L += [f"{qn}:", "", map_table(rows, x, g, q), ""]
+    return L
+
+
 def render_study_report(study, rows, figures, command, wall_s=None, generated=None):
     """report.md of a study (markdown text); numbers from the analysis files, paths relative."""
     L = [f"# {study.title}", "", f"Study `{study.name}` ({os.path.basename(study.path)}). {study.description}", ""]
@@ -44,12 +56,7 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
           + ". Every number is read from the cases' analysis.json.", "",
           "## Summary", "", summary_table(rows), ""]
     if study.report.map:
-        x, g = study.report.map
-        names = {"C_eff": "C_eff", "l_eff": "ℓ_eff"}
-        L += ["## Map", "", f"Rows {g.split('.')[1]}, columns {x.split('.')[1]}; * marks a case whose "
-              "last two blocks still differ by more than the tolerance, – one not run or not fitted.", ""]
-        for q, qn in names.items():
-            L += [f"{qn}:", "", map_table(rows, x, g, q), ""]
+        L += ["## Map", ""] + map_lines(study, rows)
     if study.report.reference:
         L += ["## Sensitivity", "", f"Each case against `{study.report.reference}`:", "",
               sensitivity_table(rows, study.report.reference), ""]
