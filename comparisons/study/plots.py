@@ -47,30 +47,47 @@ def plot_map(rows, x_key, group_key, stem):
     return _save(fig, stem)
 
 
-def plot_convergence(rows, stem):
-    """C_eff and ℓ_eff of each case over the successive blocks of its window (PNG + PDF)."""
+def plot_convergence(rows, stem, group_key=None, label_key=None):
+    """C_eff and ℓ_eff of each case over the successive blocks of its window (PNG + PDF).
+
+    With group_key (a "table.key" axis of a map study) one column of panels per value of it, the
+    lines labelled by label_key's value; else one pair of panels for all cases."""
     from matplotlib.figure import Figure
     from ..figures import _save
-    fig = Figure(figsize=(11, 4))
-    a1, a2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    n = 0
+    series = []
     for c, s, _ in rows:
         blocks = ((s or {}).get("convergence") or {}).get("blocks") or []
         pts = [(0.5 * (b["t0"] + b["t1"]), b.get("C_eff"), b.get("l_eff")) for b in blocks if b.get("fit_success")]
-        if not pts:
-            continue
-        n += 1
-        t, C, l = zip(*pts)
-        a1.plot(t, C, ".-", lw=0.8, label=c.name)
-        a2.plot(t, l, ".-", lw=0.8, label=c.name)
-    a1.set_ylabel("C_eff of the block")
-    a2.set_ylabel("ℓ_eff of the block")
-    for ax in (a1, a2):
-        ax.set_xlabel("block centre γ̇t")
-        ax.grid(alpha=0.3)
-    if 0 < n <= 12:
-        a2.legend(fontsize=7, loc="best")
+        if pts:
+            g = _key_value(s, group_key) if group_key else None
+            lab = f"{label_key.split('.')[1]} = {_key_value(s, label_key):g}" if label_key else c.name
+            series.append((g, lab, pts))
+    groups = sorted({g for g, _, _ in series}, key=lambda v: (v is None, v))
+    ncol = max(1, len(groups))
+    fig = Figure(figsize=(max(11, 3.2 * ncol), 6.5 if group_key else 4))
+    nrow = 2 if group_key else 1
+    for j, g in enumerate(groups):
+        aC = fig.add_subplot(nrow, ncol if group_key else 2, j + 1)
+        al = fig.add_subplot(nrow, ncol if group_key else 2, (j + 1 + ncol) if group_key else 2)
+        mine = [x for x in series if x[0] == g]
+        for _, lab, pts in mine:
+            t, C, l = zip(*pts)
+            aC.plot(t, C, ".-", lw=0.8, label=lab)
+            al.plot(t, l, ".-", lw=0.8, label=lab)
+        if group_key:
+            aC.set_title(f"{group_key.split('.')[1]} = {g:g}", fontsize=9)
+        aC.set_ylabel("C_eff of the block")
+        al.set_ylabel("ℓ_eff of the block")
+        for ax in (aC, al):
+            ax.set_xlabel("block centre γ̇t")
+            ax.grid(alpha=0.3)
+        if 0 < len(mine) <= 12:
+            al.legend(fontsize=7, loc="best")
+        if not group_key:
+            break
     fig.suptitle("Convergence: the Jeffery fit over successive blocks of the window")
+    if group_key:
+        fig.tight_layout()
     return _save(fig, stem)
 
 
@@ -117,7 +134,8 @@ def study_figures(study, rows, results_dir, runs_dir):
         out[f"map_{g.split('.')[1]}"] = plot_map(rows, g, x, os.path.join(folder, f"map_vs_{g.split('.')[1]}"))
     if any(len(bl := (((s or {}).get("convergence") or {}).get("blocks") or [])) > 1
            and any(b.get("fit_success") for b in bl) for _, s, _ in rows):
-        out["convergence"] = plot_convergence(rows, os.path.join(folder, "convergence"))
+        g, x = (study.report.map[1], study.report.map[0]) if study.report.map else (None, None)
+        out["convergence"] = plot_convergence(rows, os.path.join(folder, "convergence"), g, x)
     show = study.report.overview if study.report.overview is not None else 2 <= len(study.cases) <= 8
     if show:
         dirs = [(c.name, os.path.join(runs_dir, study.name, c.name)) for c, s, _ in rows if s]
