@@ -332,6 +332,7 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
     assert "capsule study report" in text and "capsule study tiny --quick 0.05 --cases slow" in text
     assert "| tiny | slow | completed |" in text and "| tiny | soft | not run |" in text
     assert "| r_p \\ Ca | 0.1 | 0.2 |" in text                       # the map's matrices
+    assert "In progress: 1 of 2 cases analysed. Command:" in text     # its report is partial
     # a study under way (no study.json yet, e.g. a sweep killed half-way): its finished cases show
     os.unlink(tmp_path / "results-quick" / "tiny" / "study.json")
     assert capsule(["study", "report", "--studies", str(studies), "--results", "results-quick"]) == 0

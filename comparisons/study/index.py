@@ -52,7 +52,9 @@ def render_index(entries, results_dir):
             L.append(f"In progress: {done} of {len(rows)} cases analysed (simulation wall time so far "
                      f"{total:.0f} s); `capsule study {study.name}` resumes it and writes its report.")
         else:
-            L.append(f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
+            done = sum(1 for _, s, _ in rows if s is not None)
+            L.append((f"In progress: {done} of {len(rows)} cases analysed. " if done < len(rows) else "")
+                     + f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
                      f"full report: [{study.name}/report.md]({study.name}/report.md).")
         L += ["", summary_table(rows), ""] + map_lines(study, rows)
         if study.report.reference:
