@@ -189,12 +189,17 @@ def convergence_table(rows):
             "|---|---|---|---|---|---|---|\n" + "\n".join(out) + "\n")
 
 
+def _finite_block_C(blocks):
+    """The blocks' finite fitted C_eff (tumbling and failed blocks left out)."""
+    return [b["C_eff"] for b in blocks
+            if not b.get("fit_tumbling") and isinstance(b.get("C_eff"), (int, float)) and math.isfinite(b["C_eff"])]
+
+
 def block_trend(blocks):
     """Linear trend of the finite block C_eff over the window: least-squares slope per block times
     (blocks − 1), divided by the mean (None if fewer than 3 blocks). A steady drift of the orbit
     (C_eff rising block after block) shows here; a wandering one mostly in block_scatter."""
-    vals = [b["C_eff"] for b in blocks
-            if not b.get("fit_tumbling") and isinstance(b.get("C_eff"), (int, float)) and math.isfinite(b["C_eff"])]
+    vals = _finite_block_C(blocks)
     n = len(vals)
     if n < 3:
         return None
@@ -206,8 +211,7 @@ def block_trend(blocks):
 def block_scatter(blocks):
     """Sample standard deviation / mean of the finite C_eff of the blocks (None if fewer than 2):
     a check on the last-two-blocks rule when the block values wander."""
-    vals = [b["C_eff"] for b in blocks
-            if not b.get("fit_tumbling") and isinstance(b.get("C_eff"), (int, float)) and math.isfinite(b["C_eff"])]
+    vals = _finite_block_C(blocks)
     if len(vals) < 2:
         return None
     mean = sum(vals) / len(vals)
