@@ -62,13 +62,13 @@ def plot_convergence(rows, stem, group_key=None, label_key=None):
             g = _key_value(s, group_key) if group_key else None
             lab = f"{label_key.split('.')[1]} = {_key_value(s, label_key):g}" if label_key else c.name
             series.append((g, lab, pts))
-    groups = sorted({g for g, _, _ in series}, key=lambda v: (v is None, v))
-    ncol = max(1, len(groups))
-    fig = Figure(figsize=(max(11, 3.2 * ncol), 6.5 if group_key else 4))
-    nrow = 2 if group_key else 1
+    groups = sorted({g for g, _, _ in series}, key=lambda v: (v is None, v))   # [None] without group_key
+    # per group a C_eff panel above its ℓ_eff panel; without groups the two side by side
+    nrow, ncol = (2, max(1, len(groups))) if group_key else (1, 2)
+    fig = Figure(figsize=(max(11, 3.2 * len(groups)), 6.5 if group_key else 4))
     for j, g in enumerate(groups):
-        aC = fig.add_subplot(nrow, ncol if group_key else 2, j + 1)
-        al = fig.add_subplot(nrow, ncol if group_key else 2, (j + 1 + ncol) if group_key else 2)
+        aC = fig.add_subplot(nrow, ncol, j + 1)
+        al = fig.add_subplot(nrow, ncol, j + 1 + (ncol if group_key else 1))
         mine = [x for x in series if x[0] == g]
         for _, lab, pts in mine:
             t, C, l = zip(*pts)
@@ -83,8 +83,6 @@ def plot_convergence(rows, stem, group_key=None, label_key=None):
             ax.grid(alpha=0.3)
         if 0 < len(mine) <= 12:
             al.legend(fontsize=7, loc="best")
-        if not group_key:
-            break
     fig.suptitle("Convergence: the Jeffery fit over successive blocks of the window")
     if group_key:
         fig.tight_layout()
