@@ -47,12 +47,11 @@ def render_index(entries, results_dir):
             L += [f"Not run yet: `capsule study {study.name}`.", ""]
             continue
         total = total_wall_s(rows)
+        done = sum(1 for _, s, _ in rows if s is not None)
         if doc is None:                     # under way: the cases analysed so far
-            done = sum(1 for _, s, _ in rows if s is not None)
             L.append(f"In progress: {done} of {len(rows)} cases analysed (simulation wall time so far "
                      f"{total:.0f} s); `capsule study {study.name}` resumes it and writes its report.")
         else:
-            done = sum(1 for _, s, _ in rows if s is not None)
             L.append((f"In progress: {done} of {len(rows)} cases analysed. " if done < len(rows) else "")
                      + f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
                      f"full report: [{study.name}/report.md]({study.name}/report.md).")
