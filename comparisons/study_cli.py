@@ -45,12 +45,14 @@ def _cmd_list(args):
     d = args.studies or S.default_studies_dir()
     if not d or not os.path.isdir(d):
         return _err("no studies/ folder found (give --studies DIR)")
+    head = ("study", "title", "cases", "γ̇t (all cases)", "CPU-h est.", "analysed", "h run",
+            "s/γ̇t run", "h left")
     rows = []
     for sid in S.list_study_ids(d):
         try:
             st = S.load_study(sid, d)
         except S.StudyError as e:
-            rows.append((sid, f"INVALID: {e}", "", "", "", ""))
+            rows.append((sid, f"INVALID: {e}") + ("",) * (len(head) - 2))
             continue
         c = S.estimate_cost(st, args.cost_per_unit)
         done = sum(1 for case in st.cases
@@ -64,8 +66,6 @@ def _cmd_list(args):
         rows.append((sid, st.title, str(c["cases"]), span, hours, f"{done}/{c['cases']}",
                      f"{m['wall_s'] / 3600:.1f}", f"{m['per_unit']:.2g}" if m["per_unit"] else "–",
                      f"{m['units_left'] * rate / 3600:.1f}"))
-    head = ("study", "title", "cases", "γ̇t (all cases)", "CPU-h est.", "analysed", "h run",
-            "s/γ̇t run", "h left")
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     for r in [head] + rows:
         print("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip())

@@ -327,6 +327,10 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
     assert capsule(["study", "list", "--studies", str(studies), "--results", "results-quick"]) == 0
     listing = capsys.readouterr().out
     assert "tiny" in listing and "1/2" in listing and "s/γ̇t run" in listing
+    (studies / "broken.toml").write_text("not = [toml")           # an invalid study is listed
+    assert capsule(["study", "list", "--studies", str(studies), "--results", "results-quick"]) == 0
+    assert "INVALID" in capsys.readouterr().out
+    (studies / "broken.toml").unlink()
     assert capsule(["study", "report", "--studies", str(studies), "--results", "results-quick"]) == 0
     text = open(tmp_path / "results-quick" / "REPORT.md").read()
     assert "capsule study report" in text and "capsule study tiny --quick 0.05 --cases slow" in text
