@@ -417,3 +417,44 @@ def test_block_trend_tells_a_drifting_orbit_from_a_steady_one():
             "rel_change_C": 0.07, "rel_change_l": 0.0, "verdict": "v"}
     table = convergence_table([(SimpleNamespace(name="drift"), {"convergence": conv}, {})])
     assert "C_eff trend over the window" in table and f"| {block_trend(blocks):+.2g} |" in table
+
+
+def test_a_case_another_process_runs_is_left_to_it(tmp_path):
+    # two `capsule study` commands on one study share its cases: one held by a live process is skipped
+    import socket
+    import subprocess
+    import sys
+    study = S.load_study(write_study(tmp_path / "studies"))
+    res_dir = str(tmp_path / "results")
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        soft = tmp_path / "results" / "tiny" / "soft"
+        soft.mkdir(parents=True)
+        (soft / ".running").write_text(json.dumps({"host": socket.gethostname(), "pid": other.pid,
+                                                   "since": "now"}))
+        out = S.run_study(study, results_dir=res_dir, workers=1, figures=False, progress=False, log=quiet)
+        by = {r["case"]: r for r in out["records"]}
+        assert by["slow"]["status"] == "completed" and by["soft"]["status"] == "locked"
+        assert f"process {other.pid}" in by["soft"]["message"] and out["exit"] == 3
+        assert not (soft / "trajectory.h5").exists()
+        doc = {c["case"]: c for c in json.load(open(soft.parent / "study.json"))["cases"]}
+        assert doc["soft"]["status"] == "locked"
+    finally:
+        other.kill()
+        other.wait()
+    # once that process has gone its lock is stale: the case runs
+    out = S.run_study(study, results_dir=res_dir, workers=1, figures=False, progress=False, log=quiet)
+    assert {r["case"]: r["status"] for r in out["records"]} == {"slow": "completed", "soft": "completed"}
+    assert not (soft / ".running").exists()
+    # a finished case held by another process (extending it, say) stays reported as finished
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (soft / ".running").write_text(json.dumps({"host": socket.gethostname(), "pid": other.pid,
+                                                   "since": "now"}))
+        out = S.run_study(study, results_dir=res_dir, workers=1, figures=False, progress=False, log=quiet)
+        assert {r["case"]: r["status"] for r in out["records"]} == {"slow": "completed", "soft": "locked"}
+    finally:
+        other.kill()
+        other.wait()
+    doc = {c["case"]: c for c in json.load(open(soft.parent / "study.json"))["cases"]}
+    assert doc["soft"]["status"] == "completed" and doc["soft"]["message"] == ""
