@@ -25,13 +25,13 @@ def _err(msg):
 
 
 def _command_line(args, name):
+    """The command that regenerates the whole study as this call ran it (without its --cases
+    selection, which regenerates only part of it)."""
     parts = ["capsule", "study", name]
     if args.quick is not None:
         parts += ["--quick", f"{args.quick:g}"]
     for item in args.set:
         parts += ["--set", item]
-    if args.cases:
-        parts += ["--cases", args.cases]
     if args.results != (S.QUICK_RESULTS if args.quick is not None else "results"):
         parts += ["--results", args.results]
     if args.runs:

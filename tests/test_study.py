@@ -333,7 +333,8 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
     (studies / "broken.toml").unlink()
     assert capsule(["study", "report", "--studies", str(studies), "--results", "results-quick"]) == 0
     text = open(tmp_path / "results-quick" / "REPORT.md").read()
-    assert "capsule study report" in text and "capsule study tiny --quick 0.05 --cases slow" in text
+    assert "capsule study report" in text and "Command: `capsule study tiny --quick 0.05`" in text
+    assert "--cases" not in text           # the command regenerates the whole study, not the selection
     assert "| tiny | slow | completed |" in text and "| tiny | soft | not run |" in text
     assert "| r_p \\ Ca | 0.1 | 0.2 |" in text                       # the map's matrices
     assert "In progress: 1 of 2 cases analysed. Command:" in text     # its report is partial
