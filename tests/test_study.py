@@ -459,3 +459,32 @@ def test_a_case_another_process_runs_is_left_to_it(tmp_path):
         other.wait()
     doc = {c["case"]: c for c in json.load(open(soft.parent / "study.json"))["cases"]}
     assert doc["soft"]["status"] == "completed" and doc["soft"]["message"] == ""
+
+
+def test_sensitivity_table_weighs_each_change_against_the_block_wander():
+    from types import SimpleNamespace
+    from comparisons.study.tables import block_change_z, sensitivity_table
+    wander = [1.825, 3.599, 2.455]                           # the baseline's blocks: σ/mean 0.34
+    steady = [0.969, 0.973, 0.963]                           # a converged orbit far below it
+    near = [2.3, 2.9, 2.6]                                   # another wandering orbit close by
+    B = lambda vals: [{"C_eff": v} for v in vals]
+    se = np.sqrt((np.var(steady, ddof=1) + np.var(wander, ddof=1)) / 3)
+    z = lambda vals, C=None: block_change_z(np.mean(vals) if C is None else C, B(vals), np.mean(wander), B(wander))
+    assert z(steady, 0.9685) == pytest.approx((0.9685 - np.mean(wander)) / se)
+    assert z(steady) < -2                                    # resolved
+    assert abs(z(near)) < 1                                  # within the wander
+    assert block_change_z(2.0, B([2.0] * 3), 2.0, B([2.0] * 3)) is None   # both exactly steady: no scale
+    assert z(near[:1]) is None and block_change_z(None, B(near), 2.0, B(wander)) is None
+
+    def row(name, vals):
+        s = {"C_eff": float(np.mean(vals)), "l_eff": 3.0, "orbit_type": "kayaking",
+             "convergence": {"blocks": B(vals)}}
+        return SimpleNamespace(name=name, label=name, overrides={}), s, {}
+
+    rows = [row("base", wander), row("stiff", steady), (SimpleNamespace(name="todo", label="x", overrides={}), None, {})]
+    lines = sensitivity_table(rows, "base").splitlines()
+    table = [l for l in lines if l.startswith("|")]
+    assert "ΔC_eff/σ_Δ" in table[0] and len(table[0].split("|")) == len(table[2].split("|"))
+    assert table[2].split("|")[5].strip() == "0.34" and table[2].split("|")[6].strip() == "–"   # itself
+    assert table[3].split("|")[6].strip() == f"{z(steady):+.2g}"
+    assert len(table[4].split("|")) == len(table[0].split("|"))                               # not run

@@ -36,7 +36,8 @@ S; S.load_study(...)`):
     runner.py    running: run_case (the worker's task), case_specs, plan_study, the local and Dask
                  executors, default_workers, run_study
     tables.py    markdown of the results: drift_summary, observations, summary_table,
-                 sensitivity_table, convergence_table, block_scatter, block_trend, map_table
+                 sensitivity_table, convergence_table, block_scatter, block_trend, block_change_z,
+                 map_table
                  (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
     plots.py     study figures: plot_map, plot_convergence, plot_overview, study_figures
     report.py    a study's outputs: study_rows, study_command, map_lines, render_study_report,

@@ -149,23 +149,47 @@ def summary_table(rows):
 
 
 def sensitivity_table(rows, reference):
-    """Markdown table of each case's C_eff and ℓ_eff against the reference case's."""
+    """Markdown table of each case's C_eff and ℓ_eff against the reference case's, with each
+    case's block scatter of C_eff and the change in C_eff over its uncertainty (block_change_z)."""
     ref = next((s for c, s, _ in rows if c.name == reference), None)
-    head = (f"| case | what changes | C_eff | ΔC_eff/C_eff({reference}) | ℓ_eff | "
-            f"Δℓ_eff/ℓ_eff({reference}) | orbit |\n|---|---|---|---|---|---|---|\n")
+    head = (f"| case | what changes | C_eff | ΔC_eff/C_eff({reference}) | C_eff block σ/mean | "
+            f"ΔC_eff/σ_Δ | ℓ_eff | Δℓ_eff/ℓ_eff({reference}) | orbit |\n"
+            "|---|---|---|---|---|---|---|---|---|\n")
     lines = []
     for c, s, _ in rows:
         what = c.label or ", ".join(f"{k} = {v}" for k, v in c.overrides.items()) or "(reference)"
         if s is None:
-            lines.append(f"| {c.name} | {what} | not run | – | – | – | – |")
+            lines.append(f"| {c.name} | {what} | not run | – | – | – | – | – | – |")
             continue
         def rel(k):
             if ref is None or s.get(k) is None or ref.get(k) in (None, 0):
                 return "–"
             return f"{(s[k] - ref[k]) / ref[k]:+.3g}"
+        blocks = (s.get("convergence") or {}).get("blocks") or []
+        z = None if ref is None or s is ref else block_change_z(
+            s.get("C_eff"), blocks, ref.get("C_eff"), (ref.get("convergence") or {}).get("blocks") or [])
         lines.append(f"| {c.name} | {what} | {_pm(s.get('C_eff'), s.get('C_eff_err'))} | {rel('C_eff')} | "
+                     f"{_fmt(block_scatter(blocks), '.2g')} | {_fmt(z, '+.2g')} | "
                      f"{_pm(s.get('l_eff'), s.get('l_eff_err'))} | {rel('l_eff')} | {s.get('orbit_type')} |")
-    return head + "\n".join(lines) + "\n"
+    note = ("σ/mean is the scatter of C_eff over the case's blocks (block_scatter). ΔC_eff/σ_Δ is the "
+            "change of C_eff over the standard error that the blocks' wander implies, √((σ² + σ_ref²)/n) "
+            "for n blocks of standard deviations σ, σ_ref (block_change_z): below about 2 the change is within the orbit's own wander over the window.")
+    return note + "\n\n" + head + "\n".join(lines) + "\n"
+
+
+def block_change_z(C, blocks, C_ref, ref_blocks):
+    """(C − C_ref) / √((σ² + σ_ref²)/n): the change of the window's C_eff against its reference,
+    over the standard error that the wander of the finite block C_eff implies (σ: the blocks'
+    sample standard deviations; n: the smaller block count). None when a value is missing, when
+    either case has fewer than 2 finite blocks, or when both are exactly steady (σ = σ_ref = 0)."""
+    a, b = _finite_block_C(blocks), _finite_block_C(ref_blocks)
+    if C is None or C_ref is None or len(a) < 2 or len(b) < 2:
+        return None
+    def var(v):
+        m = sum(v) / len(v)
+        return sum((x - m) ** 2 for x in v) / (len(v) - 1)
+    se = math.sqrt((var(a) + var(b)) / min(len(a), len(b)))
+    return None if se == 0 else (C - C_ref) / se
 
 
 def convergence_table(rows):
