@@ -107,9 +107,10 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
         r = by_case.get(c.name) or next((x for x in old.get("cases", []) if x.get("case") == c.name), {})
         status = (s or {}).get("case_status") or r.get("status") or (info or {}).get("status") or "not run"
         # a case another process held ("locked") keeps no stale message once its analysis exists
+        stale = r.get("status") == "locked" and status == "completed"
         doc["cases"].append({"case": c.name, "label": c.label, "status": status,
                              "last_action": r.get("action") or r.get("last_action"),
-                             "message": "" if status == "completed" else (r.get("message") or "")[:2000],
+                             "message": "" if stale else (r.get("message") or "")[:2000],
                              "wall_s_total": (info or {}).get("wall_s_total"),
                              "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
                              "l_eff": (s or {}).get("l_eff"),

@@ -185,10 +185,7 @@ def block_change_z(C, blocks, C_ref, ref_blocks):
     a, b = _finite_block_C(blocks), _finite_block_C(ref_blocks)
     if C is None or C_ref is None or len(a) < 2 or len(b) < 2:
         return None
-    def var(v):
-        m = sum(v) / len(v)
-        return sum((x - m) ** 2 for x in v) / (len(v) - 1)
-    se = math.sqrt((var(a) + var(b)) / min(len(a), len(b)))
+    se = math.sqrt((_mean_var(a)[1] + _mean_var(b)[1]) / min(len(a), len(b)))
     return None if se == 0 else (C - C_ref) / se
 
 
@@ -238,9 +235,14 @@ def block_scatter(blocks):
     vals = _finite_block_C(blocks)
     if len(vals) < 2:
         return None
-    mean = sum(vals) / len(vals)
-    var = sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)
+    mean, var = _mean_var(vals)
     return math.sqrt(var) / mean
+
+
+def _mean_var(vals):
+    """Mean and sample variance (ddof 1) of at least two values."""
+    mean = sum(vals) / len(vals)
+    return mean, sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)
 
 
 def map_table(rows, x_key, group_key, quantity):
