@@ -2,6 +2,8 @@
 all cases, into results/NAME/figures/."""
 import os
 
+from .tables import case_blocks
+
 
 def _key_value(s, key):
     _, k = key.split(".")
@@ -56,8 +58,7 @@ def plot_convergence(rows, stem, group_key=None, label_key=None):
     from ..figures import _save
     series = []
     for c, s, _ in rows:
-        blocks = ((s or {}).get("convergence") or {}).get("blocks") or []
-        pts = [(0.5 * (b["t0"] + b["t1"]), b.get("C_eff"), b.get("l_eff")) for b in blocks if b.get("fit_success")]
+        pts = [(0.5 * (b["t0"] + b["t1"]), b.get("C_eff"), b.get("l_eff")) for b in case_blocks(s) if b.get("fit_success")]
         if pts:
             g = _key_value(s, group_key) if group_key else None
             lab = f"{label_key.split('.')[1]} = {_key_value(s, label_key):g}" if label_key else c.name
@@ -130,7 +131,7 @@ def study_figures(study, rows, results_dir, runs_dir):
         x, g = study.report.map
         out[f"map_{x.split('.')[1]}"] = plot_map(rows, x, g, os.path.join(folder, f"map_vs_{x.split('.')[1]}"))
         out[f"map_{g.split('.')[1]}"] = plot_map(rows, g, x, os.path.join(folder, f"map_vs_{g.split('.')[1]}"))
-    if any(len(bl := (((s or {}).get("convergence") or {}).get("blocks") or [])) > 1
+    if any(len(bl := case_blocks(s)) > 1
            and any(b.get("fit_success") for b in bl) for _, s, _ in rows):
         g, x = (study.report.map[1], study.report.map[0]) if study.report.map else (None, None)
         out["convergence"] = plot_convergence(rows, os.path.join(folder, "convergence"), g, x)

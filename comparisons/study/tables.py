@@ -148,10 +148,16 @@ def summary_table(rows):
     return head + "\n".join(lines) + "\n"
 
 
+def case_blocks(s):
+    """The convergence blocks of a case's analysis (a dict or None); [] when there are none."""
+    return ((s or {}).get("convergence") or {}).get("blocks") or []
+
+
 def sensitivity_table(rows, reference):
     """Markdown table of each case's C_eff and ℓ_eff against the reference case's, with each
     case's block scatter of C_eff and the change in C_eff over its uncertainty (block_change_z)."""
     ref = next((s for c, s, _ in rows if c.name == reference), None)
+    ref_blocks = case_blocks(ref)
     head = (f"| case | what changes | C_eff | ΔC_eff/C_eff({reference}) | C_eff block σ/mean | "
             f"ΔC_eff/σ_Δ | ℓ_eff | Δℓ_eff/ℓ_eff({reference}) | orbit |\n"
             "|---|---|---|---|---|---|---|---|---|\n")
@@ -165,9 +171,8 @@ def sensitivity_table(rows, reference):
             if ref is None or s.get(k) is None or ref.get(k) in (None, 0):
                 return "–"
             return f"{(s[k] - ref[k]) / ref[k]:+.3g}"
-        blocks = (s.get("convergence") or {}).get("blocks") or []
-        z = None if ref is None or s is ref else block_change_z(
-            s.get("C_eff"), blocks, ref.get("C_eff"), (ref.get("convergence") or {}).get("blocks") or [])
+        blocks = case_blocks(s)
+        z = None if ref is None or s is ref else block_change_z(s.get("C_eff"), blocks, ref.get("C_eff"), ref_blocks)
         lines.append(f"| {c.name} | {what} | {_pm(s.get('C_eff'), s.get('C_eff_err'))} | {rel('C_eff')} | "
                      f"{_fmt(block_scatter(blocks), '.2g')} | {_fmt(z, '+.2g')} | "
                      f"{_pm(s.get('l_eff'), s.get('l_eff_err'))} | {rel('l_eff')} | {s.get('orbit_type')} |")
