@@ -138,6 +138,43 @@ def test_drift_is_reported_only_beyond_three_standard_errors():
     assert "±" in S.tables.drift_cell(moving, "y") and "drift" in S.tables.drift_cell(moving, "y")
 
 
+def _ar1(rng, n, rho):
+    """n period means of a stationary AR(1) wander with lag-1 correlation rho (unit variance)."""
+    e = rng.standard_normal(n + 200)
+    y = np.zeros(n + 200)
+    for i in range(1, n + 200):
+        y[i] = rho * y[i - 1] + np.sqrt(1 - rho ** 2) * e[i]
+    return y[200:]
+
+
+@pytest.mark.parametrize("n", [30, 48])
+def test_a_slowly_wandering_centre_is_rarely_called_a_drift(n):
+    # the period means of a wandering orbit are correlated over many periods (the curved C = 50
+    # orbits: opposite-sign "drifts" at 5-7 sigma). With a true lag-1 correlation of 0.9 and no
+    # drift, the old AR(1)-corrected 3-sigma test flagged 13-16 % of the series; the test must
+    # keep its false-drift rate near its nominal level (measured: about 1 %)
+    from comparisons.analysis.uncertainty import drift_test
+    rng = np.random.default_rng(7)
+    t = 30.0 * np.arange(n) + 15.0
+    flagged = [drift_test(t, 0.1 * _ar1(rng, n, 0.9), 30.0 * n)["significant"] for _ in range(400)]
+    assert np.mean(flagged) <= 0.04
+    # ... while a drift through independent scatter is still found (0.2 sd per period)
+    found = [drift_test(t, 0.1 * rng.standard_normal(n) + 0.02 * np.arange(n), 30.0 * n)["significant"]
+             for _ in range(200)]
+    assert np.mean(found) >= 0.9
+
+
+def test_a_drift_below_the_integration_accuracy_is_no_drift():
+    # a symmetric capsule's centre moves by round-off (1e-9 c per unit time, 1e-6 c over the window):
+    # resolved many sigma above its tiny scatter, but no drift
+    from comparisons.analysis.uncertainty import DRIFT_FLOOR, drift_test
+    rng = np.random.default_rng(3)
+    t = 30.0 * np.arange(40) + 15.0
+    r = drift_test(t, 1e-9 * t + 1e-12 * rng.standard_normal(40), 1200.0)
+    assert r["z"] > 100 and r["significant"] is False
+    assert drift_test(t, (2 * DRIFT_FLOOR / 1200.0) * t + 1e-12 * rng.standard_normal(40), 1200.0)["significant"]
+
+
 def test_a_sphere_and_a_non_rotating_run_have_no_orbit():
     t = np.arange(0.0, 300.0, DT)
     sphere = J.direction(np.full(len(t), 1.5), 0.5 * t)        # rigid rotation with the vorticity

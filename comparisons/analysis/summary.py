@@ -265,9 +265,14 @@ def analyze(traj, window=None, n_bins=N_BINS, l_ref=None, sub_windows=True):
         "com_y_drift_z": dy["z"], "com_z_drift_z": dz["z"],
         "com_y_drift_significant": dy["significant"], "com_z_drift_significant": dz["significant"],
         "com_drift_n_periods": dy["n"],
+        "com_y_drift_z_critical": dy["z_critical"], "com_z_drift_z_critical": dz["z_critical"],
+        "com_y_drift_rho_upper": dy["rho_upper"], "com_z_drift_rho_upper": dz["rho_upper"],
         "com_drift_test": (f"slope through the period means; standard error from their scatter about "
-                           f"the line (AR(1)-corrected); drift when |v| > {U.DRIFT_N_SIGMA:g} s.e. "
-                           f"and |v|·window > {U.DRIFT_FLOOR:g} c; untested with < 4 periods"),
+                           f"the line, inflated by the AR(1) factor at the 90 % upper bound of the "
+                           f"lag-1 autocorrelation; drift when |v|/s.e. exceeds Student's t at "
+                           f"p = {U.DRIFT_P:g} (two-sided) with the effective number of periods less 2 "
+                           f"(at least {U.DRIFT_N_SIGMA:g}) and |v|·window > {U.DRIFT_FLOOR:g} c; "
+                           f"untested with < 4 periods"),
         "com_y_displacement": cy["displacement"], "com_z_displacement": cz["displacement"],
         "com_y_amplitude": cy["amplitude"], "com_z_amplitude": cz["amplitude"],
         "com_y_mean": cy["mean"], "com_z_mean": cz["mean"],

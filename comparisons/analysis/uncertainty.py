@@ -8,7 +8,8 @@ sub-windows, not the least-squares standard error of one fit (physics.md, "Obser
     period_batches(crossings, x)     sub-windows made of whole tumbling periods
     mean_se(values)                  mean, standard error and count of the finite values
     linear_trend(x, y)               least-squares slope and its standard error
-    drift_test(tm, ym)               drift velocity, standard error from the period-to-period scatter
+    drift_test(tm, ym)               drift velocity, a conservative standard error from the
+                                     period-to-period scatter, and the test
 
 Pure functions of numpy arrays; units those of the inputs (times 1/γ̇, lengths c).
 """
@@ -18,8 +19,12 @@ import numpy as np
 
 MAX_BATCHES = 16            # more whole-period batches than this: merge periods (cost of the fits)
 MIN_BATCHES_SE = 2          # fewer finite sub-window values: no standard error
-DRIFT_N_SIGMA = 3.0         # a drift is reported when |v| exceeds this many standard errors
-DRIFT_FLOOR = 1e-6          # ... and |v| · window above this (c): round-off of an exact zero is no drift
+DRIFT_N_SIGMA = 3.0         # a drift needs |v| > z_critical standard errors, z_critical ≥ this (drift_test)
+DRIFT_P = 0.0027            # two-sided level of the drift test: that of 3σ for a normal variable
+RHO_UPPER_K = 1.28          # the drift error uses the one-sided 90 % upper bound of ρ₁ ...
+RHO_MAX = 0.99              # ... capped here
+DRIFT_FLOOR = 1e-4          # c: |v| · window below this is no drift (below the integration accuracy
+                            # at the studies' rtol 1e-4; a symmetric capsule's round-off drift is ~1e-6 c)
 
 
 def autocorr_time(x):
@@ -112,20 +117,31 @@ def linear_trend(x, y):
     return float(b), float(math.sqrt(float(r @ r) / (n - 2) / sxx)), n
 
 
-def drift_test(tm, ym, length, n_sigma=DRIFT_N_SIGMA, min_points=4):
+def drift_test(tm, ym, length, p_value=DRIFT_P, min_points=4):
     """Drift velocity of a centre-of-mass coordinate through its period means, with its error.
 
     tm, ym : mid-times and time averages of y over each whole tumbling period (1/γ̇, c).
     length : the window's duration (1/γ̇), for the displacement floor.
-    v is the least-squares slope (c γ̇); its standard error comes from the scatter of the period
-    means about the line (linear_trend), multiplied by √((1 + ρ₁)/(1 − ρ₁)) when the residuals'
-    lag-1 autocorrelation ρ₁ is positive (AR(1) effective sample size). Significant when
-    |v| > n_sigma · se and |v| · length > DRIFT_FLOOR. Fewer than min_points period means:
-    se and the verdict are None (untested).
-    Returns {"v", "se", "z", "significant", "n", "rho1"}.
+    v is the least-squares slope (c γ̇). The period means of a wandering orbit are correlated
+    over many periods, and the lag-1 autocorrelation of a short series underestimates that (at
+    30–50 periods and a true ρ₁ of 0.8–0.95 a 3σ test on the AR(1)-corrected error flags a drift
+    in 7–25 % of drift-free series). So the error is made conservative on purpose:
+
+        ρ_c = ρ̂₁ + (1 + 4ρ̂₁)/n            (the small-sample bias of ρ̂₁ of detrended residuals)
+        ρ_u = ρ_c + 1.28 √((1 − ρ_c²)/n)   (its one-sided 90 % upper bound, at most 0.99)
+        se  = se_OLS √((1 + ρ_u)/(1 − ρ_u)),   n_eff = n (1 − ρ_u)/(1 + ρ_u)
+
+    (ρ_u = 0 when ρ_c ≤ 0), and a drift is significant when |v|/se exceeds the two-sided
+    ``p_value`` quantile of Student's t with n_eff − 2 degrees of freedom (at least 3, the
+    normal 3σ level) and |v| · length > DRIFT_FLOOR. Measured on AR(1) period means
+    (tests/test_orbit_classes.py): a false-drift rate ≤ 2 % for ρ₁ up to 0.95 at n = 20–100.
+    Fewer than min_points period means: se and the verdict are None (untested).
+    Returns {"v", "se", "z", "z_critical", "significant", "n", "rho1", "rho_upper", "n_eff"}.
     """
+    from scipy import stats
     tm, ym = np.asarray(tm, dtype=float), np.asarray(ym, dtype=float)
-    out = {"v": None, "se": None, "z": None, "significant": None, "n": int(len(tm)), "rho1": None}
+    out = {"v": None, "se": None, "z": None, "z_critical": None, "significant": None, "n": int(len(tm)),
+           "rho1": None, "rho_upper": None, "n_eff": None}
     if len(tm) < min_points:
         return out
     v, se, n = linear_trend(tm, ym)
@@ -133,11 +149,13 @@ def drift_test(tm, ym, length, n_sigma=DRIFT_N_SIGMA, min_points=4):
     r = ym - (a + v * tm)
     rr = float(r @ r)
     rho1 = float(r[:-1] @ r[1:]) / rr if rr > 0 else 0.0
-    if rho1 > 0:
-        rho1c = min(rho1, 0.95)
-        se *= math.sqrt((1 + rho1c) / (1 - rho1c))
+    rho_c = rho1 + (1.0 + 4.0 * max(rho1, 0.0)) / n
+    rho_u = 0.0 if rho_c <= 0 else min(RHO_MAX, rho_c + RHO_UPPER_K * math.sqrt(max(0.0, 1.0 - min(rho_c, 1.0) ** 2) / n))
+    se *= math.sqrt((1 + rho_u) / (1 - rho_u))
+    n_eff = n * (1 - rho_u) / (1 + rho_u)
+    z_critical = max(DRIFT_N_SIGMA, float(stats.t.ppf(1.0 - p_value / 2.0, max(1.0, n_eff - 2.0))))
     z = (abs(v) / se) if se > 0 else (math.inf if v != 0 else 0.0)
-    sig = bool(z > n_sigma and abs(v) * length > DRIFT_FLOOR)
-    out.update(v=float(v), se=float(se), z=float(z) if math.isfinite(z) else None,
-               significant=sig, rho1=rho1)
+    sig = bool(z > z_critical and abs(v) * length > DRIFT_FLOOR)
+    out.update(v=float(v), se=float(se), z=float(z) if math.isfinite(z) else None, z_critical=z_critical,
+               significant=sig, rho1=rho1, rho_upper=rho_u, n_eff=float(n_eff))
     return out

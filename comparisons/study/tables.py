@@ -80,7 +80,9 @@ def drift_cell(s, ax):
     if se is None:
         return f"{v:.2g} (untested)"
     z = abs(v) / se if se > 0 else math.inf
-    return f"{v:.2g} ± {se:.2g} ({z:.1f}σ{', drift' if s.get(f'com_{ax}_drift_significant') else ''})"
+    zc = s.get(f"com_{ax}_drift_z_critical")
+    test = f"; test {zc:.1f}σ" if zc is not None and zc > 3.05 else ""   # Student's t threshold
+    return f"{v:.2g} ± {se:.2g} ({z:.1f}σ{test}{', drift' if s.get(f'com_{ax}_drift_significant') else ''})"
 
 
 def converged_cell(s):
@@ -142,8 +144,11 @@ def _drift_text(s):
             parts.append(f"v_{ax} = {v:.3g} c γ̇ (untested: no standard error; {v * L:+.3g} c over the window)")
             continue
         verdict = "drift" if s.get(f"com_{ax}_drift_significant") else "no drift resolved"
+        zc = s.get(f"com_{ax}_drift_z_critical")
         parts.append(f"v_{ax} = {v:.3g} ± {se:.2g} c γ̇ ({verdict}, |v|/σ = "
-                     f"{abs(v) / se if se > 0 else math.inf:.2g}; {v * L:+.3g} ± {se * L:.2g} c over the window)")
+                     f"{abs(v) / se if se > 0 else math.inf:.2g}"
+                     + (f" against {zc:.2g}" if zc is not None else "")
+                     + f"; {v * L:+.3g} ± {se * L:.2g} c over the window)")
     return "; ".join(parts) if parts else "–"
 
 
