@@ -551,3 +551,14 @@ def test_a_spawned_worker_compiles_after_its_threads_started():
     with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_limit_threads,
                              initargs=(1,)) as ex:
         assert ex.submit(_compile_after_threads_started).result() == (2, 1)
+
+
+def test_a_rerun_case_counts_only_its_own_wall_time():
+    # a case rerun from scratch ("new" after a completed run and its extension) replaced those
+    # runs: the study's cost is the new run's, not the sum of every run the folder ever held
+    from comparisons.study.state import case_wall_s
+    hist = [{"action": "new", "wall_s": 600.0}, {"action": "extend (not converged)", "wall_s": 130.0},
+            {"action": "new", "wall_s": 330.0}, {"action": "resume", "wall_s": 20.0}]
+    assert case_wall_s({"history": hist, "wall_s_total": 1080.0}) == pytest.approx(350.0)
+    assert case_wall_s({"history": hist[:2], "wall_s_total": 730.0}) == pytest.approx(730.0)
+    assert case_wall_s({"wall_s_total": 5.0}) == 5.0 and case_wall_s(None) is None

@@ -7,7 +7,7 @@ from .findings import C_VALUES, case_records, findings_lines
 from .plots import plot_findings_maps
 from .report import map_lines, study_rows
 from .spec import StudyError, default_studies_dir, list_study_ids, load_study
-from .state import read_json
+from .state import case_wall_s, read_json
 from .tables import (RESULT_HEAD, SE_NOTE, fmt_wall, result_cells, sensitivity_table, summary_table,
                      total_wall_s)
 
@@ -33,7 +33,7 @@ def render_index(entries, results_dir):
             L.append(f"| [{study.name}](#{study.name}) | – | not run |" + " – |" * 9)
             continue
         for c, s, info in rows:
-            wall = (info or {}).get("wall_s_total")
+            wall = case_wall_s(info)
             if s is None:
                 L.append(f"| {study.name} | {c.name} | {(info or {}).get('status', 'not run')} |"
                          + " – |" * 8 + f" {fmt_wall(wall)} |")

@@ -6,7 +6,7 @@ import os
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .plots import study_figures
-from .state import now_utc, read_json
+from .state import case_wall_s, now_utc, read_json
 from .tables import (convergence_table, map_table, observations, sensitivity_table, summary_table,
                      total_wall_s)
 
@@ -116,7 +116,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
         doc["cases"].append({"case": c.name, "label": c.label, "status": status,
                              "last_action": r.get("action") or r.get("last_action"),
                              "message": "" if stale else (r.get("message") or "")[:2000],
-                             "wall_s_total": (info or {}).get("wall_s_total"),
+                             "wall_s_total": case_wall_s(info),
                              "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})

@@ -14,7 +14,7 @@ from bim_capsule.io.atomic import write_json_atomic
 from .case_analysis import analysis_key, analyze_case, case_metadata
 from .report import write_study_outputs
 from .spec import AnalysisSpec, StudyError, resolve_config, select_cases, validate_config
-from .state import now_utc, plan_case, read_json, stored_run
+from .state import case_wall_s, now_utc, plan_case, read_json, stored_run
 
 _STATE_FILES = ("analysis.json", "case.json", "config.toml")
 # one case at a time per process: numba's workqueue layer (bim_capsule/__init__.py) runs one
@@ -118,7 +118,7 @@ def _run_case(spec, rec):
         info["history"].append({"action": action, "t_from": t_from, "t_to": cfg.run.t_end,
                                 "wall_s": wall, "finished": now_utc(), "host": socket.gethostname(),
                                 "status": status})
-        info["wall_s_total"] = info.get("wall_s_total", 0.0) + wall
+        info["wall_s_total"] = case_wall_s(info)              # this run's, a rerun's from its start
         info.update(status=status, t_end=cfg.run.t_end, label=spec.get("label", ""),
                     overrides=spec.get("overrides", {}), config=spec["config"])
         write_json_atomic(case_json, info)
@@ -151,7 +151,7 @@ def _run_case(spec, rec):
             s = None
             conv = analyze_case(run_dir, meta_of(cfg), an, spec["t_end_ref"], figures=False)["convergence"]
     if s is None:
-        extra = {"wall_s_total": info.get("wall_s_total", 0.0), "case_status": status,
+        extra = {"wall_s_total": case_wall_s(info) or 0.0, "case_status": status,
                  "study_analysis_key": analysis_key(run_dir, an, meta_of(cfg), figures)}
         try:
             s = analyze_case(run_dir, meta_of(cfg), an, spec["t_end_ref"], figures=figures, extra=extra)

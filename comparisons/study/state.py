@@ -70,3 +70,16 @@ def plan_case(case_dir, cfg):
     if st["status"] == "completed":
         return "extend", f"γ̇t {st['t_end']:g} → {cfg.run.t_end:g}"
     return "resume", f"from γ̇t ≈ {st['t_last']:g}"
+
+
+def case_wall_s(info):
+    """Simulation wall time (s) of the run a case folder holds now: the history's entries from its
+    last "new" run on (a rerun replaces the earlier runs, whose time no longer counts), else the
+    stored wall_s_total; None without a case.json."""
+    if not info:
+        return None
+    hist = info.get("history") or []
+    starts = [i for i, h in enumerate(hist) if h.get("action") == "new"]
+    if not hist:
+        return info.get("wall_s_total")
+    return float(sum(h.get("wall_s") or 0.0 for h in hist[(starts[-1] if starts else 0):]))

@@ -3,6 +3,7 @@ case, and the summary, sensitivity and convergence tables of a study."""
 import math
 
 from .case_analysis import case_metadata
+from .state import case_wall_s
 
 DRIFT_SIGNIFICANT = 0.01                # the old rule (before drift tests): |v| · window above this (c)
 TREND_SIGNIFICANT = 0.02                # change of C_b per period over the window above this: drifting
@@ -115,7 +116,7 @@ def fmt_wall(sec):
 
 def total_wall_s(rows):
     """Simulation wall time (s) of a study's cases, extensions included (case.json's wall_s_total)."""
-    return sum(((info or {}).get("wall_s_total") or 0.0) for _, _, info in rows)
+    return sum((case_wall_s(info) or 0.0) for _, _, info in rows)
 
 
 def _deg(rad):
@@ -257,7 +258,7 @@ def summary_table(rows):
     lines = []
     for c, s, info in rows:
         p = _case_params(c, s)
-        wall = (info or {}).get("wall_s_total")
+        wall = case_wall_s(info)
         if s is None:
             lines.append(f"| {c.name} | {fmt(p['r_p'])} | {fmt(p['K'])} | {fmt(p['Ca'])} | "
                          f"{_deg(p['alpha'])} | {_deg(p['beta'])} | {p['level']} | {fmt(p['C'])} | "
