@@ -134,3 +134,22 @@ def test_findings_figures_have_one_column_per_C(tmp_path):
     paths = plot_findings_maps(case_records(entries(*cases)), str(tmp_path / "f"), "Ca", "K", (1.0, 50.0))
     assert [os.path.basename(p) for p in paths] == ["f.png", "f.pdf"]
     assert all(os.path.getsize(p) > 10_000 for p in paths)
+
+
+@pytest.mark.parametrize("c3, se, verdict", [(2.9, 0.1, "not converged"), (2.5, 0.3, "converged")])
+def test_the_mesh_row_compares_levels_of_one_case_within_their_errors(c3, se, verdict):
+    from comparisons.study.findings import mesh_convergence
+    recs = case_records(entries(
+        ("sens", "baseline", analysis(C_eff=2.4, C_eff_se=se), None),
+        ("sens", "level3", analysis(level=3, C_eff=c3, C_eff_se=se), None),
+        ("sens", "C50", analysis(C=50.0, C_eff=0.97, C_eff_se=0.01), None)))   # not a mesh pair
+    text, used, v = mesh_convergence(recs)
+    assert v == (("sens", 0.36, 3, verdict),) and len(used) == 2
+    assert f"{100 * (c3 - 2.4) / 2.4:+.0f} %" in text
+    # a plane-crossing pair compares the folded values, and says so
+    recs = case_records(entries(
+        ("sens", "baseline", analysis(cls="plane-crossing", C_eff_folded=2.4, C_eff_folded_se=0.5), None),
+        ("sens", "level3", analysis(level=3, cls="plane-crossing", C_eff_folded=2.9, C_eff_folded_se=0.5), None)))
+    text, _, v = mesh_convergence(recs)
+    assert "folded" in text and v == (("sens", 0.36, 3, "converged"),)
+    assert mesh_convergence(case_records(entries(("s", "a", analysis(C_eff=1.0), None))))[2] is None

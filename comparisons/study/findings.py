@@ -271,6 +271,51 @@ def deviations(recs):
     return "; ".join(parts), m, verdict
 
 
+
+def _c_eff(s):
+    """(value, s.e., folded?) of C_eff: the Jeffery constant, else the folded one (plane-crossing)."""
+    v, e, _ = value_se(s, "C_eff")
+    if v is not None:
+        return v, e, False
+    v, e, _ = value_se(s, "C_eff_folded")
+    return v, e, v is not None
+
+
+def mesh_convergence(recs):
+    """Is the level-2 answer converged? Pairs of cases alike in everything but the mesh level
+    (same study, capsule, membrane, start, tolerance and window): C_eff at each level, the
+    difference in standard errors and in per cent of the level-2 value."""
+    key = lambda r: (r["study"], r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["alpha"], r["beta"],
+                     r["rtol"], r["t0"], r["t1"])
+    groups = {}
+    for r in recs:
+        if r["level"] is not None:
+            groups.setdefault(key(r), []).append(r)
+    groups = {k: g for k, g in groups.items() if len({r["level"] for r in g}) >= 2}
+    if not groups:
+        return "not decided: no case run at two mesh levels", [], None
+    texts, used, verdicts = [], [], []
+    for k, g in groups.items():
+        g = sorted(g, key=lambda r: r["level"])
+        vals = [(r, *_c_eff(r["s"])) for r in g]
+        used += g
+        lo = vals[0]
+        parts = [f"level {r['level']} ({r['case']}, {r['cls']}): C_eff {_pm(v, e)}" + (" folded" if f else "")
+                 for r, v, e, f in vals if v is not None]
+        for r, v, e, _ in vals[1:]:
+            if v is None or lo[1] is None:
+                continue
+            if e is None or lo[2] is None:
+                parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % (no error)")
+                continue
+            z = (v - lo[1]) / math.hypot(e, lo[2])
+            conv = abs(z) <= Z_SIGNIFICANT
+            verdicts.append((k[0], k[3], r["level"], "converged" if conv else "not converged"))
+            parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % "
+                         f"({z:+.1f}σ: level {lo[0]['level']} {'agrees within its errors' if conv else 'is not converged'})")
+        texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, window {k[9]:g}–{k[10]:g}: " + "; ".join(parts))
+    return "; ".join(texts), used, (tuple(verdicts) or None)
+
 QUESTIONS = (
     ("Straight capsule (K = 0): in-plane tumbling from every start? How fast C_b → 1? p_z sign "
      "changes?", straight_tumbling),
@@ -281,6 +326,7 @@ QUESTIONS = (
      slopes),
     ("ℓ_eff against Ca and K", lambda recs: slopes(recs, "l_eff", "ℓ_eff")),
     ("Δθ⁺/θ̄ and Δθ⁻/θ̄ over the map: range, dependence on Ca and K", deviations),
+    ("Mesh: is the level-2 answer converged (the same case at levels 2 and 3)?", mesh_convergence),
 )
 
 
@@ -293,7 +339,7 @@ def findings_lines(entries, C_values=C_VALUES):
          "has it, else σ_blocks/√n over its convergence blocks (\"block s.e.\"); slopes are weighted "
          "fits, their error scaled by √(χ²/dof) when the points scatter beyond their errors; "
          f"\"significant\" means beyond {Z_SIGNIFICANT:g} standard errors. Discretisation error is not "
-         "in these ±: level 2 vs 3 moved C_eff by +20 % at C = 1 (curved-fit-sensitivity).", "",
+         "in these ±: the last row compares mesh levels where a case was run at two.", "",
          "| question | " + " | ".join(f"C = {C:g}" for C in C_values) + " |",
          "|---" * (len(C_values) + 1) + "|"]
     verdicts = []
