@@ -174,7 +174,7 @@ def case_metadata(study_name, case_name, label, cfg):
             "r_p": 1.0 if c.shape == "sphere" else float(c.r_p), "K": float(c.K), "Ca": float(cfg.Ca),
             "alpha": float(cfg.initial.alpha), "beta": float(cfg.initial.beta),
             "level": int(c.level), "C": float(m.C), "shape": c.shape, "law": m.law,
-            "kappa_b": float(m.kappa_b), "scheme": r.scheme, "rtol": float(r.rtol),
+            "kappa_b": float(m.kappa_b), "bending_scheme": m.bending_scheme, "scheme": r.scheme, "rtol": float(r.rtol),
             "atol": float(r.atol), "t_end": float(r.t_end)}
 
 

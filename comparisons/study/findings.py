@@ -38,6 +38,7 @@ def case_records(entries):
             out.append({"study": study.name, "case": c.name, "C": s.get("C"), "shape": s.get("shape"),
                         "K": s.get("K"), "Ca": s.get("Ca"), "r_p": s.get("r_p"), "level": s.get("level"),
                         "rtol": s.get("rtol"), "alpha": s.get("alpha"), "beta": s.get("beta"),
+                        "bending": s.get("bending_scheme", "meyer"),
                         "t0": win[0], "t1": win[1], "cls": s.get("orbit_type"), "s": s,
                         "numerics": numerics})
     return out
@@ -159,7 +160,7 @@ def early_orbits(recs):
 
 
 def _orbit_key(r):
-    return (r["shape"], r["r_p"], r["K"], r["Ca"], r["level"], r["rtol"])
+    return (r["shape"], r["r_p"], r["K"], r["Ca"], r["level"], r["rtol"], r["bending"])
 
 
 def long_time_orbits(recs):
@@ -286,7 +287,7 @@ def mesh_convergence(recs):
     (same study, capsule, membrane, start, tolerance and window): C_eff at each level, the
     difference in standard errors and in per cent of the level-2 value."""
     key = lambda r: (r["study"], r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["alpha"], r["beta"],
-                     r["rtol"], r["t0"], r["t1"])
+                     r["rtol"], r["t0"], r["t1"], r["bending"])
     groups = {}
     for r in recs:
         if r["level"] is not None:
@@ -313,7 +314,8 @@ def mesh_convergence(recs):
             verdicts.append((k[0], k[3], r["level"], "converged" if conv else "not converged"))
             parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % "
                          f"({z:+.1f}σ: level {lo[0]['level']} {'agrees within its errors' if conv else 'is not converged'})")
-        texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, window {k[9]:g}–{k[10]:g}: " + "; ".join(parts))
+        texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
+                     + "; ".join(parts))
     return "; ".join(texts), used, (tuple(verdicts) or None)
 
 QUESTIONS = (

@@ -5,6 +5,7 @@ import os
 
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
+from .ladder import ladder_lines
 from .plots import study_figures
 from .state import case_wall_s, now_utc, read_json
 from .tables import (convergence_table, map_table, observations, sensitivity_table, summary_table,
@@ -62,6 +63,8 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
     if study.report.reference:
         L += ["## Sensitivity", "", f"Each case against `{study.report.reference}`:", "",
               sensitivity_table(rows, study.report.reference), ""]
+    if study.report.ladder:
+        L += ["## Mesh convergence", ""] + ladder_lines(rows, study.report.ladder)
     ct = convergence_table(rows)
     if ct:
         L += ["## Convergence of C_eff", "",

@@ -127,11 +127,14 @@ class ReportSpec:
                 plotted against each, grouped by the other
     reference : a case name; the report adds a table of each case's change of C_eff, ℓ_eff
     overview  : draw θ(t), y_cm(t), z_cm(t) of all cases together (default: when 2 … 8 cases)
+    ladder    : a "table.key" refinement axis (e.g. "capsule.level"): the report adds the mesh
+                convergence of each group of cases that differ only in it (ladder.py)
     """
     figures: tuple = ("sphere", "theta_phi")
     map: tuple = None
     reference: str = None
     overview: bool = None
+    ladder: str = None
 
     def __post_init__(self):
         bad = [f for f in self.figures if f not in CASE_FIGURES]
@@ -144,6 +147,10 @@ class ReportSpec:
             for k in self.map:
                 _split_key(k, "[report].map")
             object.__setattr__(self, "map", tuple(self.map))
+        if self.ladder is not None:
+            if not isinstance(self.ladder, str):
+                raise StudyError(f"[report].ladder must be one \"table.key\" axis, got {self.ladder!r}")
+            _split_key(self.ladder, "[report].ladder")
 
 
 @dataclass(frozen=True)

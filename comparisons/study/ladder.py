@@ -1,0 +1,174 @@
+"""Mesh convergence of a study's answers (issue 19): the same case at successive mesh levels.
+
+    ladder_groups(rows, axis)        cases alike in every override but the refinement axis
+    sequence(values, ratio)          differences, observed order, Richardson estimate, verdicts
+    ladder_lines(rows, axis)         the report section: one table per group of cases
+
+A level is one icosphere subdivision: the edge length halves, so the refinement ratio is 2.
+For a quantity q_L (L = 2, 3, 4) with standard errors σ_L (the sub-window ones of the orbit
+analysis; the statistical error of a finite window, not the discretisation error):
+
+    d_L = q_{L+1} − q_L,  σ(d_L) = √(σ_L² + σ_{L+1}²)      a difference is resolved when |d| > 2σ(d)
+    p = log2(d_2 / d_3)                                     observed order, when d_2, d_3 are resolved,
+                                                            of one sign and |d_3| < |d_2| (monotone)
+    q_∞ = q_4 + d_3 / (2^p − 1)                             Richardson estimate (its ± by sampling the
+                                                            q_L within their errors)
+
+The reference for "converged to 5 %" is q_∞ when there is one, else the finest level's value; a
+level is converged when |q_L − q_ref| ≤ 5 % of |q_ref| and the finest difference is resolved or
+itself within 5 %. Level 2's distance from the reference is also given in units of its own σ.
+Pure functions of the analysis dictionaries; units those of the quantities.
+"""
+import math
+
+import numpy as np
+
+REL_TOL = 0.05                # "converged to 5 %"
+Z_RESOLVED = 2.0              # a difference is resolved beyond this many standard errors
+RATIO = 2.0                   # refinement ratio of one icosphere level (edge length halves)
+N_SAMPLES = 4000              # samples of the Richardson estimate's error
+NO_REL = ("C_b_trend", "com_y_drift", "com_z_drift")    # near zero: no "within 5 %" verdict
+
+# (key in analysis.json, label): C_eff/ℓ_eff fall back to their folded values (plane-crossing)
+QUANTITIES = (("C_eff", "C_eff"), ("l_eff", "ℓ_eff"), ("dtheta_plus_rel", "Δθ⁺/θ̄"),
+              ("dtheta_minus_rel", "Δθ⁻/θ̄"), ("C_b_mean", "C_b"), ("C_b_trend", "C_b change over the window"),
+              ("com_y_drift", "v_y (c γ̇)"), ("com_z_drift", "v_z (c γ̇)"))
+
+
+def value(s, key):
+    """(value, standard error, folded?) of a quantity in an analysis dict; (None, None, False)."""
+    def num(x):
+        return x if isinstance(x, (int, float)) and math.isfinite(x) else None
+    v = num(s.get(key))
+    if v is not None:
+        return v, num(s.get(f"{key}_se")), False
+    if key in ("C_eff", "l_eff"):
+        v = num(s.get(f"{key}_folded"))
+        if v is not None:
+            return v, num(s.get(f"{key}_folded_se")), True
+    return None, None, False
+
+
+def ladder_groups(rows, axis="capsule.level"):
+    """{label: [(level, case, analysis)] sorted by level} for the cases of rows [(case, s, info)]
+    that share every override but ``axis`` (a "table.key"), with two or more levels analysed."""
+    groups = {}
+    for c, s, _ in rows:
+        over = dict(getattr(c, "overrides", {}) or {})
+        if axis not in over or s is None:
+            continue
+        key = tuple(sorted((k, v) for k, v in over.items() if k != axis))
+        groups.setdefault(key, []).append((over[axis], c, s))
+    out = {}
+    for key, g in groups.items():
+        if len(g) >= 2:
+            label = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in key) or "all"
+            out[label] = sorted(g, key=lambda t: t[0])
+    return out
+
+
+def sequence(vals, ses, ratio=RATIO, seed=0):
+    """Convergence of q over successive levels: vals, ses lists (None where missing).
+
+    Returns {"diffs": [(d, σ_d, resolved)], "order": p or None, "q_inf": (q, σ) or None,
+    "ref": (q, kind) with kind "Richardson" or "finest", "within": [bool per level],
+    "first_within": index of the first level from which every finer one is within REL_TOL, or None}."""
+    n = len(vals)
+    diffs = []
+    for i in range(n - 1):
+        a, b, sa, sb = vals[i], vals[i + 1], ses[i], ses[i + 1]
+        if a is None or b is None:
+            diffs.append((None, None, None))
+            continue
+        sd = math.hypot(sa, sb) if sa is not None and sb is not None else None
+        diffs.append((b - a, sd, None if sd is None else abs(b - a) > Z_RESOLVED * sd))
+    out = {"diffs": diffs, "order": None, "q_inf": None, "ref": None, "within": [None] * n,
+           "first_within": None}
+    if n >= 3 and all(d[0] is not None for d in diffs[-2:]):
+        (d2, _, r2), (d3, _, r3) = diffs[-2:]
+        if r2 and r3 and d2 * d3 > 0 and abs(d3) < abs(d2):
+            p = math.log(d2 / d3) / math.log(ratio)
+            q = vals[-1] + d3 / (ratio ** p - 1.0)
+            rng = np.random.default_rng(seed)
+            qs = [rng.normal(v, e, N_SAMPLES) for v, e in zip(vals[-3:], ses[-3:])]
+            e2, e3 = qs[1] - qs[0], qs[2] - qs[1]
+            ok = (e2 * e3 > 0) & (np.abs(e3) < np.abs(e2))
+            pp = np.log(e2[ok] / e3[ok]) / math.log(ratio)
+            qi = qs[2][ok] + e3[ok] / (ratio ** pp - 1.0)
+            se = float(np.std(qi)) if ok.sum() > 10 else None
+            out.update(order=p, q_inf=(q, se))
+    fin = [(i, v) for i, v in enumerate(vals) if v is not None]
+    if not fin:
+        return out
+    if out["q_inf"] is not None:
+        ref = (out["q_inf"][0], "Richardson")
+    else:
+        ref = (fin[-1][1], "finest")
+    out["ref"] = ref
+    scale = abs(ref[0])
+    out["within"] = [None if v is None or scale == 0 else abs(v - ref[0]) <= REL_TOL * scale for v in vals]
+    if ref[1] == "finest":
+        # the finest level is only "converged" when its own last step is within the tolerance
+        last = diffs[-1][0] if diffs else None
+        if last is None or abs(last) > REL_TOL * scale:
+            out["within"][fin[-1][0]] = None
+    first = None
+    for i in range(n - 1, -1, -1):
+        if out["within"][i]:
+            first = i
+        else:
+            break
+    out["first_within"] = first
+    return out
+
+
+def _pm(v, se, spec=".4g"):
+    if v is None:
+        return "–"
+    return f"{v:{spec}}" + ("" if se is None else f" ± {se:.2g}")
+
+
+def ladder_lines(rows, axis="capsule.level"):
+    """Markdown lines of the mesh-convergence section: per group of cases, one row per quantity
+    with its value ± s.e. at each level, the differences in standard errors, the observed order
+    and Richardson estimate, level 2's distance from the reference in its own σ, and from which
+    level on the quantity is within 5 %."""
+    groups = ladder_groups(rows, axis)
+    if not groups:
+        return ["No group of cases analysed at two or more levels yet.", ""]
+    L = [f"Per group of cases that differ only in {axis}: each quantity ± its sub-window standard error "
+         f"(statistical, not discretisation); Δ the change to the next level over its standard error "
+         f"(resolved beyond {Z_RESOLVED:g}); p = log₂(d₂/d₃) the observed order and q_∞ the Richardson "
+         f"estimate, given only when the last two differences are resolved, of one sign and shrinking; "
+         f"the reference is q_∞, else the finest level; \"5 % from\" the coarsest level from which every "
+         f"finer one is within {REL_TOL:.0%} of the reference (a finest level counts only when its own "
+         f"last change is within {REL_TOL:.0%}); \"L2 off by\" level 2's distance from the reference in "
+         f"units of level 2's own standard error.", ""]
+    for label, g in groups.items():
+        levels = [lv for lv, _, _ in g]
+        classes = ", ".join(f"L{lv} {s.get('orbit_class') or s.get('orbit_type') or '?'}" for lv, _, s in g)
+        L += [f"**{label}** (cases {', '.join(c.name for _, c, _ in g)}; classes: {classes})", "",
+              "| quantity | " + " | ".join(f"level {lv}" for lv in levels)
+              + " | Δ/σ per level | p | q_∞ | reference | L2 off by | 5 % from |",
+              "|---" * (len(levels) + 7) + "|"]
+        for key, name in QUANTITIES:
+            vs = [value(s, key) for _, _, s in g]
+            if all(v is None for v, _, _ in vs):
+                continue
+            vals, ses = [v for v, _, _ in vs], [e for _, e, _ in vs]
+            q = sequence(vals, ses)
+            cells = [_pm(v, e) + (" (folded)" if f else "") for v, e, f in vs]
+            dz = ", ".join("–" if d is None or sd in (None, 0) else f"{d / sd:+.1f}" for d, sd, _ in q["diffs"])
+            ref = q["ref"]
+            l2 = next((i for i, lv in enumerate(levels) if lv == 2), None)
+            off = ("–" if l2 is None or ref is None or vals[l2] is None or not ses[l2]
+                   else f"{(vals[l2] - ref[0]) / ses[l2]:+.1f}σ")
+            first = q["first_within"]
+            five = ("–" if key in NO_REL else
+                    "not within 5 %" if first is None else f"level {levels[first]}")
+            L.append(f"| {name} | " + " | ".join(cells) + f" | {dz} | "
+                     + ("–" if q["order"] is None else f"{q['order']:.2g}") + " | "
+                     + ("–" if q["q_inf"] is None else _pm(*q["q_inf"])) + " | "
+                     + ("–" if ref is None else f"{ref[0]:.4g} ({ref[1]})") + f" | {off} | {five} |")
+        L.append("")
+    return L
