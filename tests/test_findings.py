@@ -76,6 +76,14 @@ def test_drift_counts_only_significant_drifts_and_skips_numerics_cases():
     recs = case_records(entries(("s", "a", analysis(C=50.0, **kw), None)))
     text, used, v = drift(recs)
     assert v == ("y drift", "z none") and "significant drift in 1 of 1" in text
+    # a round-off drift resolved at 100σ but below the floor (not significant) is not "the largest"
+    tiny = dict(com_y_drift=1e-9, com_y_drift_se=1e-11, com_y_drift_significant=False,
+                com_z_drift=2e-9, com_z_drift_se=1e-11, com_z_drift_significant=False)
+    recs = case_records(entries(("s", "a", analysis(C=50.0, **kw), None),
+                                ("s", "straight", analysis(C=50.0, K=0.0, **tiny), None)))
+    text = drift(recs)[0]
+    assert "fastest significant |v_y| = 0.001 ± 0.0001 c γ̇ (s/a)" in text
+    assert "largest |v_z| = 1e-05 ± 0.0001 c γ̇ (s/a)" in text
     # the same case with an opt-in numerics setting is left out of the C = 50 column
     L = findings_lines(entries(("s", "a", analysis(C=50.0, **kw), {"run.near_plan_rebuild": 0.1})))
     row = next(r for r in L if r.startswith("| Centre-of-mass drift"))

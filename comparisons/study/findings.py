@@ -218,11 +218,14 @@ def drift(recs):
     for ax in ("y", "z"):
         sig = [r for r in tested if r["s"].get(f"com_{ax}_drift_significant")]
         verdict.append(f"{ax} {'drift' if sig else 'none'}")
-        big = max(tested, key=lambda r: abs(_z(r["s"][f"com_{ax}_drift"], r["s"][f"com_{ax}_drift_se"]) or 0))
+        # the fastest of the significant drifts, else of all: |v|, not |v|/σ (a symmetric
+        # capsule's round-off drift of 1e-9 c γ̇ can be hundreds of its tiny σ)
+        big = max(sig or tested, key=lambda r: abs(r["s"][f"com_{ax}_drift"] or 0.0))
         v, se = big["s"][f"com_{ax}_drift"], big["s"][f"com_{ax}_drift_se"]
         parts.append(f"{ax}: significant drift in {len(sig)} of {len(tested)} cases"
                      + (f" ({_names(sig, 4)})" if sig else "")
-                     + f"; largest v_{ax} = {v:.2g} ± {se:.2g} c γ̇ ({big['case']})")
+                     + f"; {'fastest significant' if sig else 'largest'} |v_{ax}| = {v:.2g} ± {se:.2g} c γ̇ "
+                       f"({big['study']}/{big['case']})")
     return "; ".join(parts), tested, tuple(verdict)
 
 
