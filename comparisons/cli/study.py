@@ -69,7 +69,9 @@ def _cmd_list(args):
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     for r in [head] + rows:
         print("  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip())
-    print(f"(CPU-h est.: {args.cost_per_unit:g} s per γ̇t at level 2, × (nodes/162)² at other levels. "
+    print(f"(CPU-h est.: {args.cost_per_unit:g} s per γ̇t at level 2, × "
+          + ", ".join(f"{v:g} at level {k}" for k, v in S.cost.LEVEL_FACTOR.items() if k != 2)
+          + " (measured), × (nodes/162)² at other levels. "
           f"h run: the wall time of the runs recorded in results/, s/γ̇t run: per level-2 γ̇t; "
           f"h left: the γ̇t still to run to t_end (no extensions) at the measured rate, else at "
           f"{args.cost_per_unit:g} s. Divide by the workers for wall time.)")

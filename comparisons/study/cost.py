@@ -2,18 +2,25 @@
 or from the rate its finished runs measured."""
 import os
 
-COST_PER_UNIT = 1.0                     # s of wall time per γ̇t, implicit, level 2 (lead's estimate)
+# s of wall time per γ̇t, implicit, level 2, one case per core (measured in session 8 on the 2-core
+# machine, rtol 1e-4, near-field plan reused: 0.12–0.17 s at Skalak C = 1, ≈ 0.35 s at C = 50;
+# about 1.9× that with the plan rebuilt at every evaluation, the default of `capsule run`)
+COST_PER_UNIT = 0.25
+# cost of a γ̇t relative to level 2, measured (session 8, plan reused): level 3 ≈ 22× (3.8 s per γ̇t
+# against 0.17 s, curved-fit-sensitivity/level3 beside curved-fit), level 4 ≈ 560× (γ̇t 0 → 1.5 of the
+# headline case: the dense W's LU, N³, dominates); other levels: (nodes/162)², the dense N² sums
+LEVEL_FACTOR = {2: 1.0, 3: 22.0, 4: 560.0}
 
 
 def _level_factor(level):
-    """Cost of a γ̇t at `level` relative to level 2: (nodes/162)², the BIM's dense N² interactions."""
-    return ((10 * 4 ** level + 2) / 162.0) ** 2
+    """Cost of a γ̇t at `level` relative to level 2 (LEVEL_FACTOR, else (nodes/162)²)."""
+    return LEVEL_FACTOR.get(int(level), ((10 * 4 ** level + 2) / 162.0) ** 2)
 
 
 def estimate_cost(study, cost_per_unit=COST_PER_UNIT):
     """Cost of a study: γ̇t summed over cases (min: as written; max: with extension to t_max),
     and the wall-time estimate in seconds assuming cost_per_unit s per γ̇t at level 2, scaled
-    by (nodes/162)² for other levels. Returns a dict."""
+    by _level_factor for other levels. Returns a dict."""
     units = units_max = secs = secs_max = 0.0
     for c in study.cases:
         cfg = c.run_config
@@ -30,7 +37,7 @@ def estimate_cost(study, cost_per_unit=COST_PER_UNIT):
 
 def measured_rate(study, results_dir):
     """What the study's runs so far cost, from each case.json's history: {"wall_s": wall time of all
-    recorded runs (s), "units": the γ̇t they covered, weighted to level 2 by (nodes/162)²,
+    recorded runs (s), "units": the γ̇t they covered, weighted to level 2 by _level_factor,
     "per_unit": wall_s / units (s per level-2 γ̇t) or None when nothing has run, "units_left": the
     level-2-weighted γ̇t still to run up to each case's t_end (extensions not counted)}.
     A run killed before it recorded its history counts as not run."""
