@@ -134,7 +134,8 @@ def drift_test(tm, ym, length, p_value=DRIFT_P, min_points=4):
     (ρ_u = 0 when ρ_c ≤ 0), and a drift is significant when |v|/se exceeds the two-sided
     ``p_value`` quantile of Student's t with n_eff − 2 degrees of freedom (at least 3, the
     normal 3σ level) and |v| · length > DRIFT_FLOOR. Measured on AR(1) period means
-    (tests/test_orbit_classes.py): a false-drift rate ≤ 2 % for ρ₁ up to 0.95 at n = 20–100.
+    (tests/test_orbit_classes.py): a false-drift rate for ρ₁ up to 0.95 of ≤ 2.6 % at n = 20, ≤ 1.6 %
+    from n = 30 (0.3 % nominal).
     Fewer than min_points period means: se and the verdict are None (untested).
     Returns {"v", "se", "z", "z_critical", "significant", "n", "rho1", "rho_upper", "n_eff"}.
     """
