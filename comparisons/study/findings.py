@@ -276,12 +276,13 @@ def deviations(recs):
 
 
 
-def _c_eff(s):
-    """(value, s.e., folded?) of C_eff: the Jeffery constant, else the folded one (plane-crossing)."""
-    v, e, _ = value_se(s, "C_eff")
-    if v is not None:
+def value_or_folded(s, key="C_eff"):
+    """(value, s.e., folded?) of a quantity (value_se); for C_eff / l_eff of an orbit without a
+    Jeffery constant (plane-crossing), the folded value, marked folded."""
+    v, e, _ = value_se(s, key)
+    if v is not None or key not in ("C_eff", "l_eff"):
         return v, e, False
-    v, e, _ = value_se(s, "C_eff_folded")
+    v, e, _ = value_se(s, f"{key}_folded")
     return v, e, v is not None
 
 
@@ -301,7 +302,7 @@ def mesh_convergence(recs):
     texts, used, verdicts = [], [], []
     for k, g in groups.items():
         g = sorted(g, key=lambda r: r["level"])
-        vals = [(r, *_c_eff(r["s"])) for r in g]
+        vals = [(r, *value_or_folded(r["s"])) for r in g]
         used += g
         lo = vals[0]
         parts = [f"level {r['level']} ({r['case']}, {r['cls']}): C_eff {_pm(v, e)}" + (" folded" if f else "")

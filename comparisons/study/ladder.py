@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from .findings import value_or_folded as value
+
 REL_TOL = 0.05                # "converged to 5 %"
 Z_RESOLVED = 2.0              # a difference is resolved beyond this many standard errors
 RATIO = 2.0                   # refinement ratio of one icosphere level (edge length halves)
@@ -33,20 +35,6 @@ NO_REL = ("C_b_trend", "com_y_drift", "com_z_drift")    # near zero: no "within 
 QUANTITIES = (("C_eff", "C_eff"), ("l_eff", "ℓ_eff"), ("dtheta_plus_rel", "Δθ⁺/θ̄"),
               ("dtheta_minus_rel", "Δθ⁻/θ̄"), ("C_b_mean", "C_b"), ("C_b_trend", "C_b change over the window"),
               ("com_y_drift", "v_y (c γ̇)"), ("com_z_drift", "v_z (c γ̇)"))
-
-
-def value(s, key):
-    """(value, standard error, folded?) of a quantity in an analysis dict; (None, None, False)."""
-    def num(x):
-        return x if isinstance(x, (int, float)) and math.isfinite(x) else None
-    v = num(s.get(key))
-    if v is not None:
-        return v, num(s.get(f"{key}_se")), False
-    if key in ("C_eff", "l_eff"):
-        v = num(s.get(f"{key}_folded"))
-        if v is not None:
-            return v, num(s.get(f"{key}_folded_se")), True
-    return None, None, False
 
 
 def ladder_groups(rows, axis="capsule.level"):
