@@ -301,6 +301,37 @@ def test_reanalyze_simulates_nothing(tmp_path):
     assert json.load(open(case / "analysis.json"))["t_span"][1] == pytest.approx(0.1)
 
 
+def test_stored_results_without_their_trajectory_are_kept_unless_rerun(tmp_path):
+    # results committed on another machine (case.json, analysis.json, no trajectory.h5): a plain
+    # call keeps them ("stored": nothing simulated, nothing rewritten); --rerun runs them again;
+    # a study whose configuration has changed since replaces them, saying why
+    from comparisons.cli import main
+    path = write_study(tmp_path)
+    args = ["study", path, "--cases", "slow", "--results", str(tmp_path / "r"), "--no-figures",
+            "--no-extend"]
+    assert main(args) == 0
+    case = tmp_path / "r" / "tiny" / "slow"
+    os.remove(case / "trajectory.h5")
+    kept = (case / "analysis.json").read_bytes()
+    study = S.load_study(path)
+    out = S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, case_patterns=["slow"],
+                      figures=False, progress=False, log=quiet)
+    rec = out["records"][0]
+    assert (rec["action"], rec["status"]) == ("stored", "completed") and "--rerun" in rec["message"]
+    assert not (case / "trajectory.h5").exists() and (case / "analysis.json").read_bytes() == kept
+    assert len(json.load(open(case / "case.json"))["history"]) == 1
+    specs = S.case_specs(study, S.select_cases(study, ["slow"]), str(tmp_path / "r"),
+                         str(tmp_path / "r"), {"membrane.kappa_b": 0.05}, False, False, False, None)
+    (_, action, detail), = S.plan_study(specs)
+    assert action == "new" and "differs in membrane.kappa_b" in detail
+    longer = S.case_specs(study, S.select_cases(study, ["slow"]), str(tmp_path / "r"),
+                          str(tmp_path / "r"), {"run.t_end": 0.2}, False, False, False, None)
+    assert S.plan_study(longer)[0][1:] == ("new", "replaces the stored results (a shorter run, to γ̇t = 0.1)")
+    assert main(args + ["--rerun"]) == 0
+    hist = json.load(open(case / "case.json"))["history"]
+    assert [h["action"] for h in hist] == ["new", "new"] and (case / "trajectory.h5").is_file()
+
+
 def test_unstable_case_is_reported_and_not_retried(tmp_path):
     study = S.load_study(write_study(tmp_path))
     sets = {"run.max_volume_change": 1e-9, "run.t_end": 0.05}     # stops at the first output check

@@ -2,7 +2,7 @@
 
     capsule study NAME [--workers N | --scheduler ADDRESS] [--set TABLE.KEY=VALUE ...]
                        [--quick [T]] [--cases A,B,...] [--results DIR] [--runs DIR]
-                       [--no-extend] [--no-figures] [--reanalyze] [--dry-run]
+                       [--no-extend] [--no-figures] [--reanalyze] [--rerun] [--dry-run]
     capsule study list   [--studies DIR] [--results DIR] [--cost-per-unit S]
     capsule study report [--studies DIR] [--results DIR]
 
@@ -103,7 +103,7 @@ def _cmd_run(args):
         if args.dry_run:
             cases = S.select_cases(study, patterns)
             specs = S.case_specs(study, cases, args.results, args.runs or args.results, sets,
-                                 False, False, False, None)
+                                 False, False, False, None, args.rerun)
             cost = S.estimate_cost(study)
             print(f"study {study.name}: {study.title}; {len(specs)} case(s), window "
                   f"{study.analysis.describe()}; {cost['time_units']:g} γ̇t over all cases")
@@ -116,7 +116,8 @@ def _cmd_run(args):
                           scheduler=args.scheduler, sets=sets, case_patterns=patterns,
                           extend=not (args.no_extend or args.reanalyze) and args.quick is None,
                           figures=not args.no_figures, reanalyze=args.reanalyze,
-                          progress=args.progress, command=_command_line(args, study.name))
+                          progress=args.progress, command=_command_line(args, study.name),
+                          rerun=args.rerun)
     except S.StudyError as e:
         return _err(e)
     except KeyboardInterrupt:
@@ -174,6 +175,10 @@ def register(sub):
     p.add_argument("--reanalyze", action="store_true",
                    help="analyse every case again even when its analysis.json is up to date; "
                         "extends no run (implies --no-extend)")
+    p.add_argument("--rerun", action="store_true",
+                   help="run again the cases whose results are in the results folder without "
+                        "their trajectory (e.g. committed from another machine); by default they "
+                        "are kept (\"stored\") and neither rerun nor re-analysed")
     p.add_argument("--dry-run", action="store_true",
                    help="print the cases and what would be run (new/resume/extend/skip); run nothing")
     p.add_argument("--progress", action="store_true", default=None,

@@ -124,9 +124,18 @@ def _run_case(spec, rec):
         write_json_atomic(case_json, info)
         actions.append(action)
 
-    action, detail = plan_case(run_dir, cfg)
+    action, detail = plan_case(run_dir, cfg, out_dir, rerun=spec.get("rerun", False))
     if action == "conflict":
         rec.update(status="conflict", action=action, message=detail)
+        return
+    if action == "stored":                      # nothing to run or re-analyse here: keep it
+        kept = read_json(os.path.join(out_dir, "analysis.json")) or read_json(
+            os.path.join(run_dir, "analysis.json")) or {}
+        info_t = (read_json(os.path.join(out_dir, "case.json")) or info).get("t_end")
+        rec.update(status="completed", action=action, t_end=info_t,
+                   orbit_type=kept.get("orbit_type"),
+                   converged=kept.get("convergence", {}).get("converged"),
+                   message=detail + ("; not re-analysed" if spec.get("reanalyze") else ""))
         return
     if action in ("new", "resume", "extend"):
         simulate_to(cfg, action)
@@ -166,8 +175,10 @@ def _run_case(spec, rec):
                message=rec["message"] or detail)
 
 
-def case_specs(study, cases, results_dir, runs_dir, sets, extend, figures, reanalyze, threads):
-    """The worker specs (plain dicts) of the selected cases, with validated configurations."""
+def case_specs(study, cases, results_dir, runs_dir, sets, extend, figures, reanalyze, threads,
+               rerun=False):
+    """The worker specs (plain dicts) of the selected cases, with validated configurations.
+    rerun: run again the cases whose results are stored without a trajectory (plan "stored")."""
     out = []
     for c in cases:
         raw = resolve_config(c.config, None, sets)
@@ -177,13 +188,14 @@ def case_specs(study, cases, results_dir, runs_dir, sets, extend, figures, reana
                     "run_dir": os.path.abspath(os.path.join(runs_dir, study.name, c.name)),
                     "out_dir": os.path.abspath(os.path.join(results_dir, study.name, c.name)),
                     "analysis": asdict(study.analysis), "extend": extend, "figures": figures,
-                    "reanalyze": reanalyze, "progress": None, "threads": threads})
+                    "reanalyze": reanalyze, "rerun": rerun, "progress": None, "threads": threads})
     return out
 
 
 def plan_study(specs):
     """[(case, action, detail)] of what running the specs would do (nothing is run)."""
-    return [(s["case"],) + plan_case(s["run_dir"], s["run_config"]) for s in specs]
+    return [(s["case"],) + plan_case(s["run_dir"], s["run_config"], s["out_dir"], s.get("rerun", False))
+            for s in specs]
 
 
 def _failed(spec, e):
@@ -262,7 +274,7 @@ def default_workers(n_cases):
 
 def run_study(study, results_dir="results", runs_dir=None, workers=None, scheduler=None,
               sets=None, case_patterns=None, extend=True, figures=True, reanalyze=False,
-              progress=None, log=None, command=None, scheduler_timeout=20.0):
+              progress=None, log=None, command=None, scheduler_timeout=20.0, rerun=False):
     """Run (resume, extend, skip) the selected cases of a study, analyse them, write the report.
 
     results_dir : results root; the study writes results_dir/NAME/{CASE/, figures/, study.json,
@@ -273,6 +285,8 @@ def run_study(study, results_dir="results", runs_dir=None, workers=None, schedul
     scheduler   : address of a Dask distributed scheduler: cases become its tasks
                   (scheduler_timeout: seconds to wait for it)
     sets        : {"table.key": value} applied to every case (after the study's overrides)
+    rerun       : run again the cases whose results are stored without their trajectory (e.g.
+                  committed from another machine); by default those are kept as they are
     Returns {"records": [per-case records], "report": path, "exit": 0 | 3}.
     Raises StudyError for bad input and for cases whose folder holds another configuration.
     """
@@ -285,7 +299,7 @@ def run_study(study, results_dir="results", runs_dir=None, workers=None, schedul
         raise StudyError(f"--workers must be >= 1, got {workers}")
     threads = None if scheduler or workers <= 1 else max(1, (os.cpu_count() or 1) // workers)
     specs = case_specs(study, cases, results_dir, runs_dir, sets or {}, extend, figures,
-                       reanalyze, threads)
+                       reanalyze, threads, rerun)
     plan = plan_study(specs)
     conflicts = [d for _, a, d in plan if a == "conflict"]
     if conflicts:

@@ -48,16 +48,48 @@ def stored_run(case_dir):
             "t_last": t_last, "t_end": cfg.run.t_end}
 
 
-def plan_case(case_dir, cfg):
+def stored_result(case_dirs, cfg):
+    """A finished case whose trajectory is not here (e.g. results committed on another machine):
+    the first of case_dirs whose case.json says "completed" and that holds its analysis.json.
+    Returns None (none there) or {"case_dir", "t_end", "same"}, where same says whether it was
+    run in cfg's configuration to γ̇t >= cfg.run.t_end, and "why" what differs when not."""
+    from bim_capsule.io.config import parse_config
+    for d in case_dirs:
+        info = read_json(os.path.join(d, "case.json"))
+        if not info or info.get("status") != "completed" or not info.get("config"):
+            continue
+        if not os.path.isfile(os.path.join(d, "analysis.json")):
+            continue
+        t_end = float(info.get("t_end") or 0.0)
+        try:
+            diff = config_difference(parse_config(info["config"]), cfg)
+        except (ValueError, TypeError) as e:        # a configuration this version cannot read
+            diff = [f"an unreadable configuration ({e})"]
+        why = (f"another configuration (differs in {', '.join(diff)})" if diff else
+               f"a shorter run, to γ̇t = {t_end:g}" if t_end < cfg.run.t_end - 1e-9 else "")
+        return {"case_dir": d, "t_end": t_end, "same": not why, "why": why}
+    return None
+
+
+def plan_case(case_dir, cfg, out_dir=None, rerun=False):
     """What running a case to cfg.run.t_end would do: (action, detail).
 
     action: "new" (nothing there), "resume" (a killed run: continue from its checkpoint),
     "extend" (a finished run with a smaller t_end: continue), "skip" (finished, long enough),
-    "unstable" (it went unstable: kept, not retried), "conflict" (a run of another
-    configuration: detail lists the keys).
+    "stored" (no trajectory here, but the case's results are: finished to t_end in this
+    configuration and analysed, e.g. committed from another machine; kept, not rerun unless
+    rerun), "unstable" (it went unstable: kept, not retried), "conflict" (a run of another
+    configuration: detail lists the keys). out_dir: where the case's small outputs live when
+    they are not beside the trajectory (--runs).
     """
     st = stored_run(case_dir)
     if st is None:
+        got = stored_result([case_dir] + ([out_dir] if out_dir else []), cfg)
+        if got and got["same"] and not rerun:
+            return "stored", (f"analysed to γ̇t = {got['t_end']:g}; its trajectory is not on this "
+                              f"machine (--rerun runs it again)")
+        if got:
+            return "new", ("replaces the stored results (" + (got["why"] or "--rerun") + ")")
         return "new", ""
     diff = config_difference(st["config"], cfg)
     if diff:
