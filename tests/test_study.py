@@ -542,6 +542,23 @@ def test_sensitivity_table_weighs_each_change_against_the_block_wander():
     assert len(table[4].split("|")) == len(table[0].split("|"))                               # not run
 
 
+def test_sensitivity_table_compares_plane_crossing_cases_by_their_folded_fits():
+    # a plane-crossing reference has no Jeffery C_eff: the changes against it use the folded fits
+    # and their sub-window errors, and say so (they were "–")
+    from types import SimpleNamespace
+    from comparisons.study.tables import sensitivity_table
+    cross = {"C_eff": None, "C_eff_status": "folded", "C_eff_folded": 2.5, "C_eff_folded_se": 0.7,
+             "l_eff": None, "l_eff_folded": 2.8, "l_eff_folded_se": 0.1, "orbit_type": "plane-crossing",
+             "convergence": {"blocks": []}}
+    steady = {"C_eff": 0.97, "C_eff_se": 0.005, "l_eff": 3.5, "l_eff_se": 0.01, "orbit_type": "kayaking",
+              "convergence": {"blocks": []}}
+    rows = [(SimpleNamespace(name=n, label=n, overrides={}), s, {}) for n, s in (("base", cross), ("stiff", steady))]
+    row = [l for l in sensitivity_table(rows, "base").splitlines() if l.startswith("| stiff")][0].split("|")
+    assert row[4].strip() == f"{(0.97 - 2.5) / 2.5:+.3g} (folded)"
+    assert row[6].strip() == f"{(0.97 - 2.5) / np.hypot(0.7, 0.005):+.2g} (folded)"
+    assert row[8].strip() == f"{(3.5 - 2.8) / 2.8:+.3g} (folded)"
+
+
 def test_a_dead_worker_says_what_is_left_of_its_case(tmp_path):
     # a worker killed or interrupted mid-case (BrokenProcessPool in the parent): the record says
     # whether a checkpoint is there to resume from

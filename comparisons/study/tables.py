@@ -279,7 +279,9 @@ def case_blocks(s):
 
 def sensitivity_table(rows, reference):
     """Markdown table of each case's C_eff and ℓ_eff against the reference case's, with each
-    case's block scatter of C_eff and the change in C_eff over its uncertainty (block_change_z)."""
+    case's block scatter of C_eff and the change in C_eff over its uncertainty (block_change_z).
+    Where either orbit crosses the plane, the changes compare the folded fits, marked "(folded)"."""
+    from .findings import value_or_folded          # findings imports this module
     ref = next((s for c, s, _ in rows if c.name == reference), None)
     ref_blocks = case_blocks(ref)
     head = (f"| case | what changes | C_eff | ΔC_eff/C_eff({reference}) | C_eff block σ/mean | "
@@ -292,13 +294,14 @@ def sensitivity_table(rows, reference):
             lines.append(f"| {c.name} | {what} | not run | – | – | – | – | – | – |")
             continue
         def rel(k):
-            if ref is None or s.get(k) is None or ref.get(k) in (None, 0):
+            (v, _, fa), (v0, _, fb) = value_or_folded(s, k), value_or_folded(ref or {}, k)
+            if v is None or v0 in (None, 0) or s is ref:
                 return "–"
-            return f"{(s[k] - ref[k]) / ref[k]:+.3g}"
+            return f"{(v - v0) / v0:+.3g}" + (" (folded)" if fa or fb else "")
         blocks = case_blocks(s)
         z = None if ref is None or s is ref else change_z(s, blocks, ref, ref_blocks)
         lines.append(f"| {c.name} | {what} | {c_eff_cell(s)} | {rel('C_eff')} | "
-                     f"{fmt(block_scatter(blocks), '.2g')} | {fmt(z, '+.2g')} | "
+                     f"{fmt(block_scatter(blocks), '.2g')} | {z if isinstance(z, str) else fmt(z, '+.2g')} | "
                      f"{c_eff_cell(s, 'l_eff')} | {rel('l_eff')} | {orbit_cell(s)} |")
     note = ("C_eff ± its sub-window standard error [number of sub-windows]. σ/mean is the scatter of "
             "C_eff over the case's blocks (block_scatter). ΔC_eff/σ_Δ is the change of C_eff over its "
@@ -310,13 +313,18 @@ def sensitivity_table(rows, reference):
 
 def change_z(s, blocks, ref, ref_blocks):
     """(C − C_ref)/√(σ_C² + σ_ref²) from both cases' sub-window standard errors (C_eff_se) when
-    both have them, else block_change_z from the blocks' wander."""
-    C, C_ref = s.get("C_eff"), ref.get("C_eff")
-    a, b = s.get("C_eff_se"), ref.get("C_eff_se")
+    both have them, else block_change_z from the blocks' wander. Where either has no Jeffery
+    C_eff (a plane-crossing orbit), its folded fit and s.e. stand in and the result is the text
+    "+z (folded)"."""
+    from .findings import value_or_folded
+    (C, a, fa), (C_ref, b, fb) = value_or_folded(s), value_or_folded(ref)
     if C is not None and C_ref is not None and a is not None and b is not None:
         se = math.sqrt(a * a + b * b)
-        return None if se == 0 else (C - C_ref) / se
-    return block_change_z(C, blocks, C_ref, ref_blocks)
+        if se == 0:
+            return None
+        z = (C - C_ref) / se
+        return f"{z:+.2g} (folded)" if fa or fb else z
+    return block_change_z(s.get("C_eff"), blocks, ref.get("C_eff"), ref_blocks)
 
 
 def block_change_z(C, blocks, C_ref, ref_blocks):
