@@ -101,6 +101,21 @@ def test_slopes_along_the_map_have_the_right_sign_and_significance():
     assert "K 0.12: +10 ± " in text and len(used) == 8
 
 
+def test_plane_crossing_cases_get_folded_slopes_outside_the_verdict():
+    # along K 0.12 the orbits cross the plane: no Jeffery slope, but the folded fits' slope is
+    # given and marked; along K 0.48 they are kayaking: the verdict rests on those alone
+    cases = []
+    for Ca in (0.03, 0.06, 0.09, 0.12):
+        cases.append(("sweep", f"Ca{Ca}-K0.12", analysis(K=0.12, Ca=Ca, cls="plane-crossing", C_eff=None,
+                      C_eff_status="folded", C_eff_folded=4.0 + 20.0 * Ca, C_eff_folded_se=0.05), None))
+        cases.append(("sweep", f"Ca{Ca}-K0.48", analysis(K=0.48, Ca=Ca, C_eff=1.0 + 5.0 * Ca, C_eff_se=0.01), None))
+    text, used, v = slopes(case_records(entries(*cases)))
+    assert set(v) == {("Ca", 0.48, "+")} and len(used) == 8
+    ca = text.split("; dC_eff/dK")[0]
+    assert "K 0.48: +5 ± " in ca and "(folded fits of the plane-crossing" in ca and "K 0.12: +20 ± " in ca
+    assert "not decided (no line at fixed Ca" in text
+
+
 def test_findings_say_which_answers_change_with_C():
     def early(C, cls):
         return ("curved-early" + ("" if C == 1 else "-C50"), "a0-b0", analysis(C=C, window=(0, 500), cls=cls), None)

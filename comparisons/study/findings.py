@@ -233,32 +233,53 @@ def map_cases(recs):
     return [r for r in recs if r["study"].startswith("sweep") and (r["K"] or 0) > 0]
 
 
-def slopes(recs, quantity="C_eff", label="C_eff"):
-    """The sign and significance of d(quantity)/dCa at fixed K and d/dK at fixed Ca over the map."""
-    m = [r for r in map_cases(recs) if r["cls"] in ("kayaking", "log-rolling", "tumbling")]
-    if not m:
+JEFFERY_CLASSES = ("kayaking", "log-rolling", "tumbling")
+
+
+def _line_slopes(m, value, axis, fixed):
+    """[(fixed value, slope, se, n, z)] of value(r) -> (v, se) along axis at each fixed value
+    (weighted_slope; lines with fewer than 3 points with an error are left out)."""
+    out = []
+    for f in sorted({r[fixed] for r in m}):
+        pts = [(r[axis],) + vse for r in m if r[fixed] == f
+               for vse in [value(r)] if vse[0] is not None and vse[1] is not None]
+        fit = weighted_slope(pts)
+        if fit is not None:
+            sl, se, n, _ = fit
+            out.append((f, sl, se, n, _z(sl, se)))
+    return out
+
+
+def _slope_text(fixed, lines):
+    return "; ".join(f"{fixed} {f:g}: {sl:+.3g} ± {se:.2g} ({z:+.1f}σ, "
+                     f"{'significant' if abs(z) > Z_SIGNIFICANT else 'not significant'}, {n} cases)"
+                     for f, sl, se, n, z in lines)
+
+
+def slopes(recs, quantity="C_eff", label="C_eff", classes=JEFFERY_CLASSES):
+    """The sign and significance of d(quantity)/dCa at fixed K and d/dK at fixed Ca over the map,
+    from the cases whose orbit class is in classes (the Jeffery-type orbits: only their C_eff and
+    ℓ_eff are Jeffery constants). For C_eff / ℓ_eff the plane-crossing cases' folded fits get
+    their own slopes, marked as such and left out of the verdict."""
+    m = [r for r in map_cases(recs) if r["cls"] in classes]
+    folded = [r for r in map_cases(recs) if r["cls"] not in classes
+              and value_or_folded(r["s"], quantity)[2]] if quantity in ("C_eff", "l_eff") else []
+    if not m and not folded:
         return "not decided: no Ca × K map case with a Jeffery-type orbit", [], None
     texts, verdict = [], []
     for axis, fixed in (("Ca", "K"), ("K", "Ca")):
-        cells = []
-        for f in sorted({r[fixed] for r in m}):
-            pts = []
-            for r in m:
-                if r[fixed] == f:
-                    v, se, _ = value_se(r["s"], quantity)
-                    if v is not None and se is not None:
-                        pts.append((r[axis], v, se))
-            fit = weighted_slope(pts)
-            if fit is None:
-                continue
-            sl, se, n, _ = fit
-            z = _z(sl, se)
-            verdict.append((axis, f, "+" if z > Z_SIGNIFICANT else "−" if z < -Z_SIGNIFICANT else "0"))
-            cells.append(f"{fixed} {f:g}: {sl:+.3g} ± {se:.2g} ({z:+.1f}σ, "
-                         f"{'significant' if abs(z) > Z_SIGNIFICANT else 'not significant'}, {n} cases)")
-        texts.append(f"d{label}/d{axis} at fixed {fixed}: " + ("; ".join(cells) if cells else
-                     "not decided (fewer than 3 cases with an error along every line)"))
-    return "; ".join(texts), m, (tuple(verdict) or None)
+        lines = _line_slopes(m, lambda r: value_se(r["s"], quantity)[:2], axis, fixed)
+        verdict += [(axis, f, "+" if z > Z_SIGNIFICANT else "−" if z < -Z_SIGNIFICANT else "0")
+                    for f, _, _, _, z in lines]
+        text = f"d{label}/d{axis} at fixed {fixed}: " + (
+            _slope_text(fixed, lines) if lines else
+            f"not decided (no line at fixed {fixed} with 3 or more {'/'.join(classes)} cases with an error)")
+        fl = _line_slopes(folded, lambda r: value_or_folded(r["s"], quantity)[:2], axis, fixed)
+        if fl:
+            text += (f" (folded fits of the plane-crossing and transient cases, not Jeffery "
+                     f"constants: {_slope_text(fixed, fl)})")
+        texts.append(text)
+    return "; ".join(texts), m + folded, (tuple(verdict) or None)
 
 
 def deviations(recs):
@@ -270,7 +291,9 @@ def deviations(recs):
     for key, name in (("dtheta_plus_rel", "Δθ⁺/θ̄"), ("dtheta_minus_rel", "Δθ⁻/θ̄")):
         vals = [r["s"][key] for r in m if r["s"].get(key) is not None]
         parts.append(f"{name} from {min(vals):.3g} to {max(vals):.3g} over {len(vals)} cases")
-    dep, _, verdict = slopes(recs, "dtheta_plus_rel", "(Δθ⁺/θ̄)")
+    # Δθ± come from θ̄(φ) unfolded, defined for a plane-crossing orbit too (physics.md)
+    dep, _, verdict = slopes(recs, "dtheta_plus_rel", "(Δθ⁺/θ̄)",
+                             classes=JEFFERY_CLASSES + ("plane-crossing", "transient"))
     parts.append(dep)
     return "; ".join(parts), m, verdict
 
