@@ -154,6 +154,8 @@ def test_findings_figures_have_one_column_per_C(tmp_path):
     from comparisons.study.plots import plot_findings_maps
     cases = [("sweep", f"Ca{Ca}-K{K}", analysis(K=K, Ca=Ca, C_eff=1 + Ca, C_eff_se=0.1, l_eff=3.0, l_eff_se=0.1), None)
              for K in (0.12, 0.24) for Ca in (0.03, 0.06, 0.09)]
+    cases.append(("sweep", "Ca0.12-K0.12", analysis(K=0.12, Ca=0.12, cls="plane-crossing", C_eff=None,
+                  C_eff_folded=2.0, C_eff_folded_se=0.3, l_eff_folded=3.0), None))   # drawn open
     paths = plot_findings_maps(case_records(entries(*cases)), str(tmp_path / "f"), "Ca", "K", (1.0, 50.0))
     assert [os.path.basename(p) for p in paths] == ["f.png", "f.pdf"]
     assert all(os.path.getsize(p) > 10_000 for p in paths)

@@ -145,26 +145,36 @@ def study_figures(study, rows, results_dir, runs_dir):
 def plot_findings_maps(recs, stem, axis, line_key, C_values):
     """The Findings figure: C_eff (top) and ℓ_eff (bottom) against ``axis`` ("Ca" or "K"), one
     line per value of ``line_key`` (the other), one column per Skalak C, from the Ca × K map cases
-    of findings.case_records with Jeffery-type orbits; error bars are findings.value_se (the
-    sub-window s.e., else the block s.e.; none drawn where there is none). PNG + PDF."""
+    of findings.case_records: filled markers for the Jeffery-type orbits (kayaking, log-rolling),
+    open markers on a dashed line for the folded fits of the plane-crossing and transient ones (not
+    Jeffery constants); error bars are findings.value_or_folded's standard errors (the sub-window
+    s.e., else the block s.e.; none drawn where there is none). PNG + PDF."""
     from matplotlib.figure import Figure
     from ..plots.save import save_figure
-    from .findings import cases_at_C, map_cases, value_se
+    from .findings import cases_at_C, map_cases, value_or_folded
     fig = Figure(figsize=(4.2 * len(C_values), 7))
     axes = [[fig.add_subplot(2, len(C_values), r * len(C_values) + j + 1) for j in range(len(C_values))]
             for r in range(2)]
     for j, C in enumerate(C_values):
-        m = [r for r in map_cases(cases_at_C(recs, C)) if r["cls"] in ("kayaking", "log-rolling")]
+        m = [r for r in map_cases(cases_at_C(recs, C)) if r["cls"] not in ("no orbit", "tumbling", None)]
         for row, key, lab in ((0, "C_eff", "C_eff"), (1, "l_eff", "ℓ_eff")):
             ax = axes[row][j]
-            for g in sorted({r[line_key] for r in m}):
+            for k, g in enumerate(sorted({r[line_key] for r in m})):
                 pts = sorted((r for r in m if r[line_key] == g), key=lambda r: r[axis])
-                vals = [(r[axis], *value_se(r["s"], key)[:2]) for r in pts]
-                vals = [(x, y, e) for x, y, e in vals if y is not None]
-                if vals:
-                    ax.errorbar([v[0] for v in vals], [v[1] for v in vals],
-                                yerr=[v[2] or 0.0 for v in vals], fmt="o-", ms=3, lw=1, capsize=2,
-                                label=f"{line_key} = {g:g}")
+                vals = [(r[axis], *value_or_folded(r["s"], key)) for r in pts]
+                vals = [v for v in vals if v[1] is not None]
+                if not vals:
+                    continue
+                col = f"C{k % 10}"
+                ls = "--" if any(v[3] for v in vals) else "-"
+                ax.plot([v[0] for v in vals], [v[1] for v in vals], ls, color=col, lw=1,
+                        label=f"{line_key} = {g:g}")
+                for folded in (False, True):
+                    sub = [v for v in vals if v[3] is folded]
+                    if sub:
+                        ax.errorbar([v[0] for v in sub], [v[1] for v in sub], yerr=[v[2] or 0.0 for v in sub],
+                                    fmt="o", ms=4, capsize=2, color=col, lw=1,
+                                    mfc="none" if folded else col)
             ax.set_xlabel(axis)
             ax.set_ylabel(lab)
             ax.grid(alpha=0.3)
@@ -172,5 +182,7 @@ def plot_findings_maps(recs, stem, axis, line_key, C_values):
                 ax.set_title(f"Skalak C = {C:g}" + ("" if m else " (no map cases yet)"))
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
-    fig.suptitle(f"C_eff and ℓ_eff against {axis}, lines by {line_key} (error bars: standard errors)")
+    fig.suptitle(f"C_eff and ℓ_eff against {axis}, lines by {line_key} (error bars: standard errors; "
+                 f"open markers, dashed: folded fits of plane-crossing orbits, not Jeffery constants)",
+                 fontsize=10)
     return save_figure(fig, stem)
