@@ -136,6 +136,8 @@ def test_drift_is_reported_only_beyond_three_standard_errors():
         assert 0.5 < still["com_y_drift_se"] / (0.05 * np.sqrt(12 / m) / L) < 2.5
         assert S.drift_summary(still) == "none" and S.drift_summary(moving) == "y"
     assert "±" in S.tables.drift_cell(moving, "y") and "drift" in S.tables.drift_cell(moving, "y")
+    few = dict(moving, com_y_drift_z_critical=235.8, com_y_drift_significant=False)
+    assert "untestable" in S.tables.drift_cell(few, "y") and "235" not in S.tables.drift_cell(few, "y")
 
 
 def _ar1(rng, n, rho):

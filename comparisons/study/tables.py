@@ -73,6 +73,9 @@ def rel_dev_cell(s, key):
     return fmt_se(s.get(key), s.get(f"{key}_se"), s.get(f"{key}_n_sub"), ".3g")
 
 
+UNTESTABLE_Z = 20.0
+
+
 def drift_cell(s, ax):
     """v ± σ (|v|/σ) of the centre-of-mass drift along ax ("y" or "z"), c γ̇; "untested" without σ."""
     v, se = s.get(f"com_{ax}_drift"), s.get(f"com_{ax}_drift_se")
@@ -82,7 +85,10 @@ def drift_cell(s, ax):
         return f"{v:.2g} (untested)"
     z = abs(v) / se if se > 0 else math.inf
     zc = s.get(f"com_{ax}_drift_z_critical")
-    test = f"; test {zc:.1f}σ" if zc is not None and zc > 3.05 else ""   # Student's t threshold
+    # Student's t threshold; above ~20σ (n_eff − 2 < 1.5 degrees of freedom: the period means are
+    # so correlated that fewer than ~3.5 of them are independent) no drift can be shown
+    test = ("" if zc is None or zc <= 3.05 else f"; test {zc:.1f}σ" if zc <= UNTESTABLE_Z
+            else "; untestable: < 4 independent periods")
     return f"{v:.2g} ± {se:.2g} ({z:.1f}σ{test}{', drift' if s.get(f'com_{ax}_drift_significant') else ''})"
 
 
