@@ -309,16 +309,21 @@ def test_stored_results_without_their_trajectory_are_kept_unless_rerun(tmp_path)
     path = write_study(tmp_path)
     args = ["study", path, "--cases", "slow", "--results", str(tmp_path / "r"), "--no-figures",
             "--no-extend"]
-    assert main(args) == 0
+    study = S.load_study(path)
+    S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, sets={"run.t_end": 0.1},
+                extend=False, figures=True, progress=False, log=quiet)
     case = tmp_path / "r" / "tiny" / "slow"
+    overview = tmp_path / "r" / "tiny" / "figures" / "overview.png"
+    drawn = overview.read_bytes()
     os.remove(case / "trajectory.h5")
     kept = (case / "analysis.json").read_bytes()
-    study = S.load_study(path)
     out = S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, case_patterns=["slow"],
-                      figures=False, progress=False, log=quiet)
+                      figures=True, progress=False, log=quiet)
     rec = out["records"][0]
     assert (rec["action"], rec["status"]) == ("stored", "completed") and "--rerun" in rec["message"]
     assert not (case / "trajectory.h5").exists() and (case / "analysis.json").read_bytes() == kept
+    # the overview of all cases is kept, not redrawn from the one trajectory left here
+    assert overview.read_bytes() == drawn and "figures/overview.png" in open(out["report"]).read()
     assert len(json.load(open(case / "case.json"))["history"]) == 1
     specs = S.case_specs(study, S.select_cases(study, ["slow"]), str(tmp_path / "r"),
                          str(tmp_path / "r"), {"membrane.kappa_b": 0.05}, False, False, False, None)

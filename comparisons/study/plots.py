@@ -138,7 +138,13 @@ def study_figures(study, rows, results_dir, runs_dir):
     show = study.report.overview if study.report.overview is not None else 2 <= len(study.cases) <= 8
     if show:
         dirs = [(c.name, os.path.join(runs_dir, study.name, c.name)) for c, s, _ in rows if s]
-        out["overview"] = plot_overview(dirs, os.path.join(folder, "overview"))
+        stem = os.path.join(folder, "overview")
+        have = [os.path.isfile(os.path.join(d, "trajectory.h5")) for _, d in dirs]
+        if all(have) or not os.path.isfile(stem + ".png"):
+            if any(have):
+                out["overview"] = plot_overview(dirs, stem)
+        else:       # some trajectories are not on this machine: keep the figure drawn from all
+            out["overview"] = [stem + ".png"] + ([stem + ".pdf"] if os.path.isfile(stem + ".pdf") else [])
     return out
 
 
