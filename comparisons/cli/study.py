@@ -180,7 +180,7 @@ def register(sub):
                         "their trajectory (e.g. committed from another machine); by default they "
                         "are kept (\"stored\") and neither rerun nor re-analysed")
     p.add_argument("--dry-run", action="store_true",
-                   help="print the cases and what would be run (new/resume/extend/skip); run nothing")
+                   help="print the cases and what would be run (new/resume/extend/skip/stored); run nothing")
     p.add_argument("--progress", action="store_true", default=None,
                    help="always show the progress bar (default: only on a terminal)")
     p.add_argument("--cost-per-unit", type=float, default=S.COST_PER_UNIT, metavar="S",
