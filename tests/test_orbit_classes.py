@@ -269,3 +269,32 @@ def test_reports_render_new_and_old_analysis_files(tmp_path):
     report = (res / "REPORT.md").read_text()
     assert "standard error from the scatter of independent sub-windows" in report
     assert "(no s.e.)" in report or not olds
+
+
+def test_the_error_of_an_extreme_deviation_is_the_spread_of_block_extremes():
+    # Δθ⁺ is the largest deviation over the window: over many seeds the given uncertainty (the s.d.
+    # of 3 block extremes) matches the true scatter of the window's extreme within a factor 1.5,
+    # erring large. The sub-window s.e. it replaces measured one or two passages per sub-window.
+    from comparisons.analysis.uncertainty import extreme_spread
+    rng = np.random.default_rng(7)
+    for n in (15, 45):
+        ext, sd = [], []
+        for _ in range(1500):
+            t = np.sort(rng.uniform(0.0, 1000.0, n))
+            th = 0.8 + 0.1 * rng.standard_normal(n)
+            ext.append((th - th.mean()).max())
+            sd.append(extreme_spread(t, th, 0.0, 1000.0)[0][0])
+        assert 1.0 < np.mean(sd) / np.std(ext) < 1.5
+    (p, m), nb = extreme_spread([10.0, 600.0], [0.7, 0.9], 0.0, 1000.0)   # one block empty
+    assert nb == 2 and p == pytest.approx(np.std([-0.1, 0.1], ddof=1)) and m == pytest.approx(p)
+    assert extreme_spread([10.0], [0.7], 0.0, 1000.0) == ((None, None), 1)
+
+
+def test_old_analyses_show_their_deviations_without_the_misleading_error():
+    from comparisons.study.findings import value_se
+    from comparisons.study.tables import rel_dev_cell
+    old = {"dtheta_plus_rel": 0.697, "dtheta_plus_rel_se": 0.018, "dtheta_plus_rel_n_sub": 15}
+    new = dict(old, dtheta_rel_se_method="blocks", dtheta_plus_rel_se=0.2, dtheta_rel_n_blocks=3)
+    assert rel_dev_cell(old, "dtheta_plus_rel") == "0.697 (no s.e.)" and value_se(old, "dtheta_plus_rel")[1] is None
+    assert rel_dev_cell(new, "dtheta_plus_rel") == "0.697 ± 0.2 [3 blocks]"
+    assert value_se(new, "dtheta_plus_rel") == (0.697, 0.2, "blocks")

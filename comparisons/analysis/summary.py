@@ -198,6 +198,10 @@ def analyze(traj, window=None, n_bins=N_BINS, l_ref=None, sub_windows=True):
     trend["significant"] = OC.trend_significant(trend) if slope_se is not None else None
     cls, cls_reason = OC.apply_trend(geometry, reason, trend)
 
+    (sd_p, sd_m), dev_nb = U.extreme_spread(dev["t_pi"], dev["theta_pi"], t0, t1)
+    tb = dev["theta_bar_pi"]
+    dev_se = tuple(None if (sd is None or not tb) else sd / tb for sd in (sd_p, sd_m))
+
     jeffery = status in ("jeffery", "infinite")
     C_j = fit["C_eff"] if jeffery else None
     C_se, C_n = (se["C_eff"][1], se["C_eff"][2]) if fit["C_eff"] is not None else (None, 0)
@@ -231,9 +235,11 @@ def analyze(traj, window=None, n_bins=N_BINS, l_ref=None, sub_windows=True):
         "theta_bar_pi": dev["theta_bar_pi"],
         "dtheta_plus": dev["dtheta_plus"], "dtheta_minus": dev["dtheta_minus"],
         "dtheta_plus_rel": dev["dtheta_plus_rel"], "dtheta_minus_rel": dev["dtheta_minus_rel"],
-        "dtheta_plus_rel_se": se["dtheta_plus_rel"][1], "dtheta_plus_rel_n_sub": se["dtheta_plus_rel"][2],
+        # Δθ± are window extremes: their ± is the spread of block extremes (extreme_spread), not a
+        # sub-window standard error; the sub-window mean is kept, labelled, as a different quantity
+        "dtheta_plus_rel_se": dev_se[0], "dtheta_minus_rel_se": dev_se[1],
+        "dtheta_rel_n_blocks": dev_nb, "dtheta_rel_se_method": U.DEV_SE_METHOD,
         "dtheta_plus_rel_sub_mean": se["dtheta_plus_rel"][0],
-        "dtheta_minus_rel_se": se["dtheta_minus_rel"][1], "dtheta_minus_rel_n_sub": se["dtheta_minus_rel"][2],
         "dtheta_minus_rel_sub_mean": se["dtheta_minus_rel"][0],
         "theta_bar_pi_folded": dev_f["theta_bar_pi"],
         "dtheta_plus_rel_folded": dev_f["dtheta_plus_rel"], "dtheta_minus_rel_folded": dev_f["dtheta_minus_rel"],

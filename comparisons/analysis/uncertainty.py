@@ -160,3 +160,38 @@ def drift_test(tm, ym, length, p_value=DRIFT_P, min_points=4):
     out.update(v=float(v), se=float(se), z=float(z) if math.isfinite(z) else None, z_critical=z_critical,
                significant=sig, rho1=rho1, rho_upper=rho_u, n_eff=float(n_eff))
     return out
+
+
+DEV_BLOCKS = 3              # equal-time blocks of the φ = π passages for the spread of Δθ±
+DEV_SE_METHOD = ("sample s.d. of the extremes of 3 equal-time blocks of the window's φ = π passages "
+                 "about the window's θ̄(π) (not divided by √3: the window's value is an extreme, not a mean)")
+
+
+def extreme_spread(t_pass, theta_pass, t0, t1, blocks=DEV_BLOCKS):
+    """Spread of the extreme deviations Δθ⁺ = max(θ − θ̄), Δθ⁻ = min(θ − θ̄) of θ at the φ = π
+    passages (t_pass, theta_pass; rad) over the window [t0, t1] (1/γ̇).
+
+    Δθ± are extremes: the standard error of a mean over sub-windows does not describe them (a
+    sub-window of one or two periods has one or two passages, whose extremes are a different,
+    smaller quantity). Instead the window is cut into ``blocks`` equal-time blocks; each block's
+    extremes about the window's θ̄(π) are taken, and the sample standard deviation of those is the
+    uncertainty given for the window's extremes. The window's extreme is the largest of the block
+    extremes, so for independent passages the spread of the block extremes is about that of the
+    window's (each block has fewer passages: a slightly larger spread; conservative).
+    Returns ((sd of Δθ⁺, sd of Δθ⁻) in rad, number of blocks with a passage); sds None with fewer
+    than 2 such blocks.
+    """
+    tp, th = np.asarray(t_pass, float), np.asarray(theta_pass, float)
+    if len(th) == 0:
+        return (None, None), 0
+    mean = float(th.mean())
+    edges = np.linspace(t0, t1, blocks + 1)
+    hi, lo = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        m = (tp >= a) & (tp < b) if b < edges[-1] else (tp >= a) & (tp <= b)
+        if m.any():
+            hi.append(float((th[m] - mean).max()))
+            lo.append(float((th[m] - mean).min()))
+    if len(hi) < 2:
+        return (None, None), len(hi)
+    return (float(np.std(hi, ddof=1)), float(np.std(lo, ddof=1))), len(hi)

@@ -11,7 +11,7 @@ A slope or a difference is called significant above 2 standard errors.
 """
 import math
 
-from .tables import finite_block_C, mean_var, case_blocks
+from .tables import case_blocks, dev_se, finite_block_C, mean_var
 
 C_VALUES = (1.0, 10.0, 50.0)
 Z_SIGNIFICANT = 2.0           # |value| / s.e. above this: significant (≈ 95 %)
@@ -50,6 +50,9 @@ def value_se(s, key):
     v = s.get(key)
     if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
         return None, None, None
+    if key in ("dtheta_plus_rel", "dtheta_minus_rel"):           # an extreme: its own rule
+        se = dev_se(s, key)
+        return v, se, ("blocks" if se is not None else None)
     se = s.get(f"{key}_se")
     if isinstance(se, (int, float)) and math.isfinite(se):
         return v, se, "sub"

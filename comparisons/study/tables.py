@@ -69,8 +69,27 @@ def c_eff_cell(s, key="C_eff"):
 
 
 def rel_dev_cell(s, key):
-    """Δθ±/θ̄ (key dtheta_plus_rel / dtheta_minus_rel) ± its sub-window error."""
-    return fmt_se(s.get(key), s.get(f"{key}_se"), s.get(f"{key}_n_sub"), ".3g")
+    """Δθ±/θ̄ (key dtheta_plus_rel / dtheta_minus_rel) ± the spread of its block extremes
+    [n blocks] (uncertainty.extreme_spread); "(no s.e.)" for an analysis made before that, whose
+    "_se" was a sub-window error of a different quantity (see dev_se)."""
+    v = s.get(key)
+    if v is None:
+        return "–"
+    se = dev_se(s, key)
+    if se is None:
+        return f"{v:.3g} (no s.e.)"
+    return f"{v:.3g} ± {se:.2g} [{s.get('dtheta_rel_n_blocks')} blocks]"
+
+
+def dev_se(s, key):
+    """The uncertainty of Δθ±/θ̄ (key dtheta_plus_rel / dtheta_minus_rel), or None. Analyses made
+    before dtheta_rel_se_method existed stored as "_se" the standard error of the mean of
+    sub-window extremes (one or two φ = π passages each), which is not the window's extreme's: it
+    is ignored."""
+    if not (s or {}).get("dtheta_rel_se_method"):
+        return None
+    se = s.get(f"{key}_se")
+    return se if isinstance(se, (int, float)) and math.isfinite(se) else None
 
 
 UNTESTABLE_Z = 20.0
