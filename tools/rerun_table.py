@@ -7,7 +7,8 @@ first runs, before the orbit classes and the sub-window errors: its "±" is the 
 error) beside the one in the working tree (the rerun, analysed with the classes and the sub-window
 standard errors). C_eff/ℓ_eff of an orbit that crosses the shear plane are the folded values,
 marked "folded" (not Jeffery constants, README "Orbit classes"). Δ/σ: the new minus the old C_eff
-in units of the new sub-window standard error. Reads only; writes nothing.
+in units of the new sub-window standard error. Δθ±/θ̄: old → new, with the new analysis's
+block-extreme spread [blocks] (README "Uncertainties"). Reads only; writes nothing.
 """
 import argparse
 import json
@@ -51,6 +52,18 @@ def new_value(a, key):
     return None, None, None, False
 
 
+def dev_cell(old, new, sign):
+    """Δθ±/θ̄ old → new with the new block-extreme spread (README "Uncertainties"), or "(no s.e.)"
+    for an analysis made before it (no dtheta_rel_se_method)."""
+    key = f"dtheta_{sign}_rel"
+    o = "–" if old.get(key) is None else f"{old[key]:.3g}"
+    if new.get(key) is None:
+        return f"{o} → –"
+    se = new.get(f"{key}_se") if new.get("dtheta_rel_se_method") else None
+    return f"{o} → " + (pm(new[key], se, new.get("dtheta_rel_n_blocks")) if se is not None
+                        else f"{new[key]:.3g} (no s.e.)")
+
+
 def rows(study, commit):
     base = os.path.join("results", study)
     cases = sorted(c for c in os.listdir(os.path.join(ROOT, base))
@@ -70,8 +83,9 @@ def main(argv=None):
     global ROOT
     ROOT = args.root
     print("| study | case | old window | old type | old C_eff ± fit s.e. | old ℓ_eff | new window | "
-          "class | new C_eff ± s.e. [n] | new ℓ_eff ± s.e. [n] | Δ/σ | C_b trend | v_y | v_z |")
-    print("|---" * 14 + "|")
+          "class | new C_eff ± s.e. [n] | new ℓ_eff ± s.e. [n] | Δ/σ | Δθ⁺/θ̄ old → new ± s.d. [blocks] | "
+          "Δθ⁻/θ̄ old → new ± s.d. [blocks] | C_b trend | v_y | v_z |")
+    print("|---" * 16 + "|")
     for study in args.studies:
         for case, old, new in rows(study, args.old):
             o = old or {}
@@ -79,7 +93,7 @@ def main(argv=None):
                      o.get("orbit_type") or o.get("orbit_class") or "–",
                      pm(o.get("C_eff"), o.get("C_eff_err")), pm(o.get("l_eff"), o.get("l_eff_err"))]
             if new is None or "orbit_class" not in new:
-                cells += ["not rerun"] + ["–"] * 7
+                cells += ["not rerun"] + ["–"] * 9
             else:
                 c, cse, cn, cf = new_value(new, "C_eff")
                 l, lse, ln, lf = new_value(new, "l_eff")
@@ -89,6 +103,7 @@ def main(argv=None):
                           pm(c, cse, cn) + (" (folded)" if cf else ""),
                           pm(l, lse, ln) + (" (folded)" if lf else ""),
                           "–" if d is None else f"{d:+.1f}",
+                          dev_cell(o, new, "plus"), dev_cell(o, new, "minus"),
                           "–" if tr is None else (pm(tr, new.get("C_b_trend_se"), f=".2g")
                                                   + (" sig." if new.get("C_b_trend_significant") else "")),
                           pm(new.get("com_y_drift"), new.get("com_y_drift_se"), f=".2g")

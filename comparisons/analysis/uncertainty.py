@@ -163,8 +163,9 @@ def drift_test(tm, ym, length, p_value=DRIFT_P, min_points=4):
 
 
 DEV_BLOCKS = 3              # equal-time blocks of the φ = π passages for the spread of Δθ±
-DEV_SE_METHOD = ("sample s.d. of the extremes of 3 equal-time blocks of the window's φ = π passages "
-                 "about the window's θ̄(π) (not divided by √3: the window's value is an extreme, not a mean)")
+DEV_SE_METHOD = (f"sample s.d. of the extremes of {DEV_BLOCKS} equal-time blocks of the window's φ = π passages "
+                 f"about the window's θ̄(π) (not divided by √{DEV_BLOCKS}: the window's value is an extreme, "
+                 "not a mean)")
 
 
 def extreme_spread(t_pass, theta_pass, t0, t1, blocks=DEV_BLOCKS):
