@@ -401,12 +401,38 @@ def test_cli_quick_list_report_and_bad_input(tmp_path, capsys, monkeypatch):
                       (["study", path, "--set", "t_end"], "table.key=value"),
                       (["study", path, "--set", "run.t_end=-1", "--dry-run"], "run.t_end must be in"),
                       (["study", path, "--workers", "0"], "--workers must be >= 1"),
+                      (["study", path, "--threads", "0"], "--threads must be >= 1"),
                       (["study", path, "--cases", "zz"], "matches no case"),
                       (["study", path, "--quick", "-1"], "--quick")):
         assert capsule(argv) == 2, argv
         assert msg in capsys.readouterr().err, argv
     assert capsule(["study", path, "--dry-run"]) == 0
     assert "slow" in capsys.readouterr().out
+
+
+def test_threads_option_sets_the_numba_threads_of_each_case(tmp_path, monkeypatch):
+    # two `--workers 1` commands sharing a machine's cores: each must be able to ask for 1 thread
+    import numba
+    from comparisons.study import runner
+    seen = []
+    real = runner.run_case
+
+    def spy(spec):
+        rec = real(spec)
+        seen.append((spec["threads"], numba.get_num_threads()))
+        return rec
+    monkeypatch.setattr(runner, "run_case", spy)
+    before = numba.get_num_threads()
+    study = S.load_study(write_study(tmp_path / "studies"))
+    try:
+        res = S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, threads=1,
+                          sets=S.quick_sets(0.05), extend=False, figures=False, log=quiet)
+    finally:
+        numba.set_num_threads(before)
+    assert res["exit"] == 0
+    assert seen and all(s == (1, 1) for s in seen), seen
+    with pytest.raises(S.StudyError, match="--threads must be >= 1"):
+        S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, threads=0, log=quiet)
 
 
 def test_block_scatter_of_wandering_blocks():

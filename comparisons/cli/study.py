@@ -95,6 +95,8 @@ def _cmd_run(args):
         return _err(f"--workers must be >= 1, got {args.workers}")
     if args.workers is not None and args.scheduler:
         return _err("give --workers (local processes) or --scheduler (Dask), not both")
+    if args.threads is not None and args.threads < 1:
+        return _err(f"--threads must be >= 1, got {args.threads}")
     try:
         study = S.load_study(args.target, args.studies)
         sets = S.quick_sets(args.quick) if args.quick is not None else {}
@@ -117,7 +119,7 @@ def _cmd_run(args):
                           extend=not (args.no_extend or args.reanalyze) and args.quick is None,
                           figures=not args.no_figures, reanalyze=args.reanalyze,
                           progress=args.progress, command=_command_line(args, study.name),
-                          rerun=args.rerun)
+                          rerun=args.rerun, threads=args.threads)
     except S.StudyError as e:
         return _err(e)
     except KeyboardInterrupt:
@@ -152,6 +154,10 @@ def register(sub):
                    help="a study id (studies/NAME.toml) or a study file; or list; or report")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: min(2, cases, CPUs))")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="numba/BLAS threads per case (default: the CPUs divided by --workers; all "
+                        "of them for one worker). Two commands sharing one machine's cores: give "
+                        "each --threads 1")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the cases on a Dask distributed cluster (e.g. tcp://host:8786); its "
                         "workers must see the same results folder and have this package installed")

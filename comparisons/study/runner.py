@@ -274,7 +274,8 @@ def default_workers(n_cases):
 
 def run_study(study, results_dir="results", runs_dir=None, workers=None, scheduler=None,
               sets=None, case_patterns=None, extend=True, figures=True, reanalyze=False,
-              progress=None, log=None, command=None, scheduler_timeout=20.0, rerun=False):
+              progress=None, log=None, command=None, scheduler_timeout=20.0, rerun=False,
+              threads=None):
     """Run (resume, extend, skip) the selected cases of a study, analyse them, write the report.
 
     results_dir : results root; the study writes results_dir/NAME/{CASE/, figures/, study.json,
@@ -287,6 +288,8 @@ def run_study(study, results_dir="results", runs_dir=None, workers=None, schedul
     sets        : {"table.key": value} applied to every case (after the study's overrides)
     rerun       : run again the cases whose results are stored without their trajectory (e.g.
                   committed from another machine); by default those are kept as they are
+    threads     : numba/BLAS threads per case (default: CPUs // workers, or all CPUs for one
+                  local worker or a Dask cluster, whose workers set their own)
     Returns {"records": [per-case records], "report": path, "exit": 0 | 3}.
     Raises StudyError for bad input and for cases whose folder holds another configuration.
     """
@@ -297,7 +300,10 @@ def run_study(study, results_dir="results", runs_dir=None, workers=None, schedul
     workers = workers or default_workers(len(cases))
     if workers < 1:
         raise StudyError(f"--workers must be >= 1, got {workers}")
-    threads = None if scheduler or workers <= 1 else max(1, (os.cpu_count() or 1) // workers)
+    if threads is not None and threads < 1:
+        raise StudyError(f"--threads must be >= 1, got {threads}")
+    if threads is None:
+        threads = None if scheduler or workers <= 1 else max(1, (os.cpu_count() or 1) // workers)
     specs = case_specs(study, cases, results_dir, runs_dir, sets or {}, extend, figures,
                        reanalyze, threads, rerun)
     plan = plan_study(specs)
