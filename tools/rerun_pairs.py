@@ -11,6 +11,11 @@ and the share with |z| > 2 over the cases whose runs differ and stay in one orbi
 that reproduces C_eff to 1e-3 relative follows nearly the same trajectory and says nothing about
 the error; a rerun that lands in another class is another orbit: both are counted apart).
 Δθ±/θ̄: the new block-extreme spread σ_b only (the old analyses may lack it): z = Δ/(√2 σ_b).
+σ_b is a standard deviation of a few block extremes (3: 2 degrees of freedom), so z follows
+Student's t with n_blocks − 1 degrees of freedom, not the normal law; the summary therefore gives,
+for every quantity, the share of pairs with a two-sided p < 0.05 under the law z should follow
+(normal for C_eff and ℓ_eff, t for Δθ±), which is 5 % when the errors are honest. Cases of
+identical configuration in two studies (curved-fit/fit is sweep/Ca0.12-K0.36) are counted once.
 Reads only; writes nothing.
 """
 import argparse
@@ -32,12 +37,19 @@ def z_of(a, sa, b, sb):
     return (b - a) / math.hypot(sa, sb)
 
 
-def summary(name, zs):
+def p_two_sided(z, dof=None):
+    from scipy import stats
+    return float(2 * (stats.norm.sf(abs(z)) if dof is None else stats.t.sf(abs(z), dof)))
+
+
+def summary(name, zs, law="normal"):
+    """zs: [(z, dof or None)]."""
     if not zs:
         return f"{name}: no pair with errors"
-    rms = math.sqrt(sum(z * z for z in zs) / len(zs))
-    out = sum(abs(z) > 2 for z in zs)
-    return f"{name}: RMS z = {rms:.2f} over {len(zs)} differing pairs, |z| > 2 in {out} ({100 * out / len(zs):.0f} %)"
+    rms = math.sqrt(sum(z * z for z, _ in zs) / len(zs))
+    low = sum(p_two_sided(z, d) < 0.05 for z, d in zs)
+    return (f"{name}: {len(zs)} differing pairs, RMS z = {rms:.2f}, |z| > 2 in {sum(abs(z) > 2 for z, _ in zs)}; "
+            f"p < 0.05 under the {law} law in {low} ({100 * low / len(zs):.0f} %; honest errors: 5 %)")
 
 
 def main(argv=None):
@@ -50,13 +62,16 @@ def main(argv=None):
     print("| study | case | class old → new | C_eff old | C_eff new | z | ℓ_eff old | ℓ_eff new | z | "
           "Δθ⁺/θ̄ old → new ± σ_b | z | Δθ⁻/θ̄ old → new ± σ_b | z |")
     print("|---" * 13 + "|")
-    zc, zl, zd, same, moved = [], [], [], [], []
+    zc, zl, zd, same, moved, seen = [], [], [], [], [], []
     for study in args.studies:
         for case, old, new in T.rows(study, args.old):
             if not old or not new or "C_eff_n_sub" not in old or "dtheta_rel_se_method" not in new:
                 continue
             if old.get("run") != new.get("run"):
                 continue                                   # another configuration: not a rerun
+            if new.get("run") in seen:
+                continue                                   # the same configuration in another study
+            seen.append(new.get("run"))
             c0, s0, _, f0 = T.new_value(old, "C_eff")
             c1, s1, _, f1 = T.new_value(new, "C_eff")
             l0, t0, _, _ = T.new_value(old, "l_eff")
@@ -80,15 +95,15 @@ def main(argv=None):
                 z = None if None in (a, b) or not sb else (b - a) / (math.sqrt(2) * sb)
                 cells += [f"{'–' if a is None else f'{a:.3g}'} → {T.pm(b, sb)}", "–" if z is None else f"{z:+.1f}"]
                 if z is not None and not tag:
-                    zd.append(z)
+                    zd.append((z, max(1, int(new.get("dtheta_rel_n_blocks") or 3) - 1)))
             if not tag:
-                zc += [z1] if z1 is not None else []
-                zl += [z2] if z2 is not None else []
+                zc += [(z1, None)] if z1 is not None else []
+                zl += [(z2, None)] if z2 is not None else []
             print("| " + " | ".join(cells) + " |")
     print()
     print(summary("C_eff", zc))
     print(summary("ℓ_eff", zl))
-    print(summary("Δθ±/θ̄", zd))
+    print(summary("Δθ±/θ̄", zd, law="Student t (n_blocks − 1 dof)"))
     print(f"reproduced C_eff to {SAME_REL:g} (left out): {len(same)}" + (f" ({', '.join(same)})" if same else ""))
     print(f"another orbit class (left out): {len(moved)}" + (f" ({', '.join(moved)})" if moved else ""))
     return 0
