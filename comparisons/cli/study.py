@@ -156,8 +156,7 @@ def register(sub):
                    help="local worker processes (default: min(2, cases, CPUs))")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="numba/BLAS threads per case (default: the CPUs divided by --workers; all "
-                        "of them for one worker). Two commands sharing one machine's cores: give "
-                        "each --threads 1")
+                        "of them for one worker)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the cases on a Dask distributed cluster (e.g. tcp://host:8786); its "
                         "workers must see the same results folder and have this package installed")
