@@ -91,7 +91,7 @@ def main(argv=None):
                      "–" if z2 is None else f"{z2:+.1f}"]
             for sign in ("plus", "minus"):
                 k = f"dtheta_{sign}_rel"
-                a, b, sb = old.get(k), new.get(k), new.get(f"{k}_se")
+                a, b, sb = old.get(k), new.get(k), T.dev_se(new, k)
                 z = None if None in (a, b) or not sb else (b - a) / (math.sqrt(2) * sb)
                 cells += [f"{'–' if a is None else f'{a:.3g}'} → {T.pm(b, sb)}", "–" if z is None else f"{z:+.1f}"]
                 if z is not None and not tag:

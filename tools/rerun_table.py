@@ -16,6 +16,9 @@ import os
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from comparisons.study.tables import dev_se  # noqa: E402  (the report's rule for Δθ±'s error)
+
 ROOT = "."          # the checkout whose results/ are compared (--root)
 
 
@@ -59,7 +62,7 @@ def dev_cell(old, new, sign):
     o = "–" if old.get(key) is None else f"{old[key]:.3g}"
     if new.get(key) is None:
         return f"{o} → –"
-    se = new.get(f"{key}_se") if new.get("dtheta_rel_se_method") else None
+    se = dev_se(new, key)
     return f"{o} → " + (pm(new[key], se, new.get("dtheta_rel_n_blocks")) if se is not None
                         else f"{new[key]:.3g} (no s.e.)")
 
