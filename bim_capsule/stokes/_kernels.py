@@ -117,11 +117,15 @@ def stokeslet_dot(r0, r1, r2, g0, g1, g2):
 @njit(cache=True, fastmath=_FAST)
 def soa_sum(xi0, xi1, xi2, pi, Y, WF, WN, k0, k1):
     """Σ_{k0 ≤ k < k1} G(x_i − Y_k)·(WF_k − p_i WN_k) over structure-of-arrays points (SIMD);
-    k0 = 0, k1 = Y.shape[1]: the base rule on every triangle (``base_soa``)."""
+    k0 = 0, k1 = Y.shape[1]: the base rule on every triangle (``base_soa``).
+
+    The index runs unsigned: numba wraps a signed index that might be negative (i < 0 → i + n),
+    and with a start k0 it cannot prove ≥ 0 that select makes LLVM load the points by AVX
+    gathers instead of contiguous vector loads (measured: the plan's adaptive sums 2.3× slower)."""
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
-    for k in range(k0, k1):
+    for k in range(np.uint64(k0), np.uint64(k1)):
         u0, u1, u2 = stokeslet_dot(xi0 - Y[0, k], xi1 - Y[1, k], xi2 - Y[2, k],
                                    WF[0, k] - pi * WN[0, k], WF[1, k] - pi * WN[1, k],
                                    WF[2, k] - pi * WN[2, k])

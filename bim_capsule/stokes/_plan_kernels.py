@@ -186,7 +186,7 @@ def _bary_sum(xi0, xi1, xi2, X, D, A, L, q0, q1):
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0
-    for q in range(q0, q1):
+    for q in range(np.uint64(q0), np.uint64(q1)):      # unsigned: see _kernels.soa_sum
         l1, l2, w = L[0, q], L[1, q], L[2, q]
         r0 = s0 - l1 * e10 - l2 * e20
         r1 = s1 - l1 * e11 - l2 * e21
