@@ -38,16 +38,47 @@ def _copy_points(L, n, lam, w, k0, k1, sign, fill):
 
 
 @njit(cache=True)
+def shared_size(near, nbase):
+    """Points of the shared prefix: four children of the precomputed child rule, the base rule
+    (nbase points, negative), padded to a multiple of PAD."""
+    n = 4 * near[3].shape[0] + nbase
+    return n + (-n) % PAD
+
+
+@njit(cache=True)
+def shared_points(L, bary, wnorm, comp0, near, nbase):
+    """Write the shared prefix to L[:, :shared_size]: the values _adaptive_plan would write for a
+    triangle whose four children are all accepted (so the sums are bitwise the same)."""
+    nchild = near[3].shape[0]
+    n = 0
+    for c in range(4):
+        q0 = comp0 + c * nchild
+        n = _copy_points(L, n, bary, wnorm, q0, q0 + nchild, 1.0, True)
+    n = _copy_points(L, n, bary, wnorm, comp0 - nbase, comp0, -1.0, True)
+    for q in range(n, shared_size(near, nbase)):
+        L[0, q] = 1.0 / 3.0
+        L[1, q] = 1.0 / 3.0
+        L[2, q] = 0.0
+
+
+@njit(cache=True)
 def _adaptive_plan(x, i, t, faces, h2t, comp0, near, fill, start, L, work):
     """Points of the adaptive rule of triangle t for target i (the four midpoint children in
     order, as _kernels.single_layer_kernel), then the base rule with negative weights (the base pass counted
     it already), then zero-weight points up to a multiple of PAD, written to L[:, start …] when
     ``fill``: rows 0–1 barycentrics λ1, λ2 on (faces[t, 0], faces[t, 1], faces[t, 2])
-    (λ0 = 1 − λ1 − λ2), row 2 area-normalised weight. Returns the count."""
+    (λ0 = 1 − λ1 − λ2), row 2 area-normalised weight. Returns the count, or −1 (nothing written)
+    when all four children take the precomputed child rule: those points are the same for every
+    triangle, the shared prefix L[:, :n_shared] (shared_points)."""
     scratch, bary, wnorm, nbase = work
     kappa2, ccb = near[0], near[6]
     nchild = near[3].shape[0]
     ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
+    if (child_accepted(x, i, ia, ib, ic, ccb, 0, kappa2, h2t)
+            and child_accepted(x, i, ia, ib, ic, ccb, 1, kappa2, h2t)
+            and child_accepted(x, i, ia, ib, ic, ccb, 2, kappa2, h2t)
+            and child_accepted(x, i, ia, ib, ic, ccb, 3, kappa2, h2t)):
+        return -1                         # the four precomputed children: the shared prefix
     n = start
     for c in range(4):
         if child_accepted(x, i, ia, ib, ic, ccb, c, kappa2, h2t):
@@ -96,8 +127,12 @@ def _target_plan(x, faces, cen, h2, i, r_list, r_check, thr2, comp0, near, fill,
             continue
         k = 0
         rule = triangle_rule(cont, dd, h2[t], kappa2, thr2)
+        shared = False
         if rule == ADAPTIVE:
             k = _adaptive_plan(x, i, t, faces, h2[t], comp0, near, fill, p0 + npt, L, work)
+            shared = k < 0
+            if shared:
+                k = 0
         elif rule >= 0 and rule == prev_rule and prev_t == t - 1:   # extend the run of triangles
             if fill:
                 gp[g0 + ng - 1, 1] = t + 1
@@ -109,6 +144,9 @@ def _target_plan(x, faces, cen, h2, i, r_list, r_check, thr2, comp0, near, fill,
             if rule >= 0:                                 # a run of triangles t … t_end − 1
                 gp[g0 + ng, 0] = t
                 gp[g0 + ng, 1] = t + 1
+            elif shared:                                  # the shared prefix of L
+                gp[g0 + ng, 0] = 0
+                gp[g0 + ng, 1] = shared_size(near, work[3])
             else:                                         # the points in L
                 gp[g0 + ng, 0] = p0 + npt
                 gp[g0 + ng, 1] = p0 + npt + k

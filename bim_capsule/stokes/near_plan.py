@@ -50,7 +50,9 @@ class NearPlan(NamedTuple):
     """Near-field rules of every target node (arrays; see _plan_kernels.plan_kernel).
 
     gptr (N+1,), gtri, grule (G,), gp (G, 2): groups of target i are gptr[i] … gptr[i+1] − 1;
-    L (3, P): barycentrics λ1, λ2 and area-normalised weights of the adaptive points;
+    L (3, P): barycentrics λ1, λ2 and area-normalised weights of the adaptive points; its first
+    points (PK.shared_size) are the four precomputed children and the negative base rule, which
+    every adaptive group whose children are all far enough uses (≈ 70 % of the groups);
     cptr (N+1,), ctri (C,), cd2 (C, 3): watched pairs and their squared distances at x_plan.
     """
     n_nodes: int
@@ -97,10 +99,13 @@ def near_plan(x, faces):
     args = (x, faces, cen, h2, r_list, r_check, sc.thr2, comp0, _NEAR, sc.bary, sc.w, nbase)
     counts = PK.plan_counts(*args)
     gptr, pptr, cptr = (_offsets(counts[:, k]) for k in range(3))
+    n_shared = PK.shared_size(_NEAR, nbase)     # L starts with the points every triangle whose
+    pptr += n_shared                            # four children are all far enough shares
     G, P, C = gptr[-1], pptr[-1], cptr[-1]
     gtri, grule = np.empty(G, dtype=np.int64), np.empty(G, dtype=np.int64)
     gp, L = np.empty((G, 2), dtype=np.int64), np.empty((3, P))
     ctri, cd2 = np.empty(C, dtype=np.int64), np.empty((C, 3))
+    PK.shared_points(L, sc.bary, sc.w, comp0, _NEAR, nbase)
     PK.plan_fill(*args, gptr, pptr, cptr, gtri, grule, gp, L, ctri, cd2)
     return NearPlan(len(x), len(faces), sc.rules, gptr, gtri, grule, gp, L, cptr, ctri, cd2,
                     x.copy())
