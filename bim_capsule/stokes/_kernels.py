@@ -120,8 +120,9 @@ def soa_sum(xi0, xi1, xi2, pi, Y, WF, WN, k0, k1):
     k0 = 0, k1 = Y.shape[1]: the base rule on every triangle (``base_soa``).
 
     The index runs unsigned: numba wraps a signed index that might be negative (i < 0 → i + n),
-    and with a start k0 it cannot prove ≥ 0 that select makes LLVM load the points by AVX
-    gathers instead of contiguous vector loads (measured: the plan's adaptive sums 2.3× slower)."""
+    and when the loop starts at a run-time k0 LLVM cannot drop that select, so it loads the
+    points with AVX gathers instead of contiguous vector loads (measured: the plan's adaptive
+    sums 2.3× slower)."""
     a0 = 0.0
     a1 = 0.0
     a2 = 0.0

@@ -54,11 +54,22 @@ def shared_points(L, bary, wnorm, comp0, near, nbase):
     for c in range(4):
         q0 = comp0 + c * nchild
         n = _copy_points(L, n, bary, wnorm, q0, q0 + nchild, 1.0, True)
-    n = _copy_points(L, n, bary, wnorm, comp0 - nbase, comp0, -1.0, True)
-    for q in range(n, shared_size(near, nbase)):
-        L[0, q] = 1.0 / 3.0
-        L[1, q] = 1.0 / 3.0
-        L[2, q] = 0.0
+    _base_and_pad(L, 0, n, bary, wnorm, comp0, nbase, True)
+
+
+@njit(cache=True)
+def _base_and_pad(L, start, n, bary, wnorm, comp0, nbase, fill):
+    """After the children's points (L[:, start … n − 1]): the base rule (the last regular one,
+    nbase points before comp0) with negative weights, then zero-weight points at the centroid up
+    to a multiple of PAD from start. Returns the group's count."""
+    n = _copy_points(L, n, bary, wnorm, comp0 - nbase, comp0, -1.0, fill) - start
+    pad = (-n) % PAD
+    if fill:
+        for q in range(pad):
+            L[0, start + n + q] = 1.0 / 3.0
+            L[1, start + n + q] = 1.0 / 3.0
+            L[2, start + n + q] = 0.0
+    return n + pad
 
 
 @njit(cache=True)
@@ -69,34 +80,26 @@ def _adaptive_plan(x, i, t, faces, h2t, comp0, near, fill, start, L, work):
     ``fill``: rows 0–1 barycentrics λ1, λ2 on (faces[t, 0], faces[t, 1], faces[t, 2])
     (λ0 = 1 − λ1 − λ2), row 2 area-normalised weight. Returns the count, or −1 (nothing written)
     when all four children take the precomputed child rule: those points are the same for every
-    triangle, the shared prefix L[:, :n_shared] (shared_points)."""
+    triangle, the shared prefix L[:, :shared_size] (shared_points)."""
     scratch, bary, wnorm, nbase = work
     kappa2, ccb = near[0], near[6]
     nchild = near[3].shape[0]
     ia, ib, ic = faces[t, 0], faces[t, 1], faces[t, 2]
-    if (child_accepted(x, i, ia, ib, ic, ccb, 0, kappa2, h2t)
-            and child_accepted(x, i, ia, ib, ic, ccb, 1, kappa2, h2t)
-            and child_accepted(x, i, ia, ib, ic, ccb, 2, kappa2, h2t)
-            and child_accepted(x, i, ia, ib, ic, ccb, 3, kappa2, h2t)):
+    accepted = (child_accepted(x, i, ia, ib, ic, ccb, 0, kappa2, h2t),
+                child_accepted(x, i, ia, ib, ic, ccb, 1, kappa2, h2t),
+                child_accepted(x, i, ia, ib, ic, ccb, 2, kappa2, h2t),
+                child_accepted(x, i, ia, ib, ic, ccb, 3, kappa2, h2t))
+    if accepted[0] and accepted[1] and accepted[2] and accepted[3]:
         return -1                         # the four precomputed children: the shared prefix
     n = start
     for c in range(4):
-        if child_accepted(x, i, ia, ib, ic, ccb, c, kappa2, h2t):
+        if accepted[c]:
             q0 = comp0 + c * nchild                             # the precomputed child rule
             n = _copy_points(L, n, bary, wnorm, q0, q0 + nchild, 1.0, fill)
         else:
             K = adaptive_points(x, i, ia, ib, ic, 1.0, c, near, scratch)
             n = _copy_points(L, n, scratch[0], scratch[2], 0, K, 1.0, fill)
-    b0 = comp0 - nbase                                          # the base rule (last regular one)
-    n = _copy_points(L, n, bary, wnorm, b0, comp0, -1.0, fill)
-    n -= start
-    pad = (-n) % PAD
-    if fill:                                                    # zero weights at the centroid
-        for q in range(pad):
-            L[0, start + n + q] = 1.0 / 3.0
-            L[1, start + n + q] = 1.0 / 3.0
-            L[2, start + n + q] = 0.0
-    return n + pad
+    return _base_and_pad(L, start, n, bary, wnorm, comp0, nbase, fill)
 
 
 @njit(cache=True)
