@@ -17,11 +17,11 @@ does: with a near-field plan built at another state, the same deformation at hal
 (a plan distortion about half the rebuild threshold, as mid-way between the integrator's rebuilds).
 "max rel diff": max |u_new − u_old| / max |u_old − u∞| at the same positions.
 
-Stiff run: the headline case at level --stiff-level, γ̇t 0 → --stiff-t at the default tolerance,
-output every 0.05, old and new alternating for --stiff-rounds rounds: wall time, steps, rejected
+Stiff run: the headline case at level --stiff-level, γ̇t 0 → --stiff-t at each code's defaults
+(tolerance; near-field plan: reused since 2026-12-21, fresh rules before), output every 0.05, old and new alternating for --stiff-rounds rounds: wall time, steps, rejected
 steps, velocity evaluations, Jacobian builds, LU factorisations, near-field plans, peak RSS, and
 the accuracy: max |Δp|, max |Δn| over the run against the same level at rtol --ref-rtol (1e-7,
-atol rtol/100, new code), and between old and new.
+atol rtol/100, new code, fresh near-field rules), and between old and new.
 """
 import argparse
 import json
@@ -114,7 +114,9 @@ def worker_velocity(levels, repeat, out):
 def worker_stiff(level, t_end, out, rtol=None):
     import bim_capsule
     from bim_capsule.dynamics.simulation import simulate
-    tol = {} if rtol is None else {"rtol": rtol, "atol": rtol / 100}
+    # the reference: tight tolerance and fresh near-field rules at every evaluation (no plan), so
+    # that the accuracy figures include the reused plan's error where a code version reuses it
+    tol = {} if rtol is None else {"rtol": rtol, "atol": rtol / 100, "near_plan_rebuild": 0.0}
     simulate(headline_config(level, t_end=0.05), progress=False)      # warm-up (JIT caches)
     t0 = time.perf_counter()
     tr = simulate(headline_config(level, t_end=t_end, **tol), progress=False)
@@ -242,7 +244,8 @@ def main(argv=None):
         print(f"ratio old/new wall: {best['old']['wall_s'] / best['new']['wall_s']:.2f}; "
               f"max |p_new − p_old| {np.abs(pn[:k] - po[:k]).max():.2e}, "
               f"max |n_new − n_old| {np.abs(nn[:k] - no[:k]).max():.2e} over [0, {a.stiff_t:g}]"
-              + (f"; ref = new code at rtol {a.ref_rtol:g}, atol {a.ref_rtol / 100:g}" if ref else ""))
+              + (f"; ref = new code at rtol {a.ref_rtol:g}, atol {a.ref_rtol / 100:g}, fresh near-field "
+                 f"rules" if ref else ""))
 
 
 if __name__ == "__main__":

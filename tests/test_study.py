@@ -337,6 +337,36 @@ def test_stored_results_without_their_trajectory_are_kept_unless_rerun(tmp_path)
     assert [h["action"] for h in hist] == ["new", "new"] and (case / "trajectory.h5").is_file()
 
 
+def test_stored_results_of_an_older_version_keep_the_defaults_they_ran_with(tmp_path):
+    # a case.json written before run.near_plan_rebuild's default became 0.1 lists only what the
+    # study set (no resolved_config): it ran with the old default 0, so a study that pins 0 keeps
+    # it and one that takes the new default replaces it; a new case.json records the resolved
+    # configuration, so later default changes cannot mistake it
+    from bim_capsule.io.config import PREVIOUS_DEFAULTS, RunParams
+    assert PREVIOUS_DEFAULTS["run.near_plan_rebuild"] != RunParams.near_plan_rebuild
+    study = S.load_study(write_study(tmp_path))
+    S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, case_patterns=["slow"],
+                sets={"run.t_end": 0.1, "run.near_plan_rebuild": 0.0}, extend=False,
+                figures=False, progress=False, log=quiet)
+    case = tmp_path / "r" / "tiny" / "slow"
+    os.remove(case / "trajectory.h5")
+    info = json.load(open(case / "case.json"))
+    assert info["resolved_config"]["run"]["near_plan_rebuild"] == 0.0
+
+    def plan(sets):
+        specs = S.case_specs(study, S.select_cases(study, ["slow"]), str(tmp_path / "r"),
+                             str(tmp_path / "r"), dict({"run.t_end": 0.1}, **sets), False, False,
+                             False, None)
+        return S.plan_study(specs)[0][1:]
+    assert plan({"run.near_plan_rebuild": 0.0})[0] == "stored"      # resolved: it ran with 0
+    assert "differs in run.near_plan_rebuild" in plan({})[1]         # the default is 0.1 now
+    del info["resolved_config"]                   # as an older version wrote it for a study
+    del info["config"]["run"]["near_plan_rebuild"]  # that left the key at its default (0 then)
+    (case / "case.json").write_text(json.dumps(info))
+    assert plan({"run.near_plan_rebuild": 0.0})[0] == "stored"      # the old default: 0
+    assert "differs in run.near_plan_rebuild" in plan({})[1]
+
+
 def test_unstable_case_is_reported_and_not_retried(tmp_path):
     study = S.load_study(write_study(tmp_path))
     sets = {"run.max_volume_change": 1e-9, "run.t_end": 0.05}     # stops at the first output check

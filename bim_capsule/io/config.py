@@ -58,14 +58,17 @@ class RunParams:
     volume_correction: hold the enclosed volume at its rest value (dynamics/model.py), default on
     near_plan_rebuild: implicit scheme: reuse the single layer's near-field quadrature plan
                        (stokes/near_plan.py) until the shape has moved this far from where it was
-                       built (relative change of the watched squared distances); 0 (the default):
-                       choose the near-field rules afresh at every velocity evaluation
+                       built (relative change of the watched squared distances; default 0.1, which
+                       changes u by ≤ 3.4e-6 of max |u − u∞|); 0: choose the near-field rules
+                       afresh at every velocity evaluation (the default before 2026-12-21: the
+                       studies that ran so pin 0)
     jacobian_quadrature: implicit scheme: "full" (the default) computes the Jacobian's mobility with
                        the velocity's rules, "cheap" with fewer far-field points
                        (single_layer.JACOBIAN_SCHEME; a W-method keeps its order with any
                        approximate Jacobian)
-    The defaults of these two are the numerics of the committed studies: at the study case
-    (curved, K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit (README).
+    Each study file pins the values its results were run with: at the study case (curved,
+    K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit, as did rtol / 4 and a
+    start 1° away (README, "Near-field plan").
     """
     t_end: float = 10.0
     scheme: str = "implicit"
@@ -78,7 +81,7 @@ class RunParams:
     checkpoint_every: float = 60.0
     max_volume_change: float = 0.05
     volume_correction: bool = True
-    near_plan_rebuild: float = 0.0
+    near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
 
     def __post_init__(self):
@@ -261,6 +264,21 @@ def config_to_dict(cfg: RunConfig) -> dict:
 
 # what may differ between a run and its resumption (or a study case and its extension)
 RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every")
+
+# defaults that have changed: "table.key" → the default before. A raw configuration recorded
+# by an older version (a study's case.json "config", which lists only what the study set) ran
+# with these values where it does not set the key (with_previous_defaults).
+PREVIOUS_DEFAULTS = {"run.near_plan_rebuild": 0.0}       # 0.1 since 2026-12-21
+
+
+def with_previous_defaults(raw: dict) -> dict:
+    """A copy of the raw configuration dict (tables → keys) with every key of PREVIOUS_DEFAULTS
+    that it does not set given its previous default: the configuration an older version ran."""
+    out = {t: dict(v) if isinstance(v, dict) else v for t, v in raw.items()}
+    for key, value in PREVIOUS_DEFAULTS.items():
+        table, name = key.split(".")
+        out.setdefault(table, {}).setdefault(name, value)
+    return out
 
 
 def config_difference(a: RunConfig, b: RunConfig, ignore=RESUMABLE_KEYS) -> list:

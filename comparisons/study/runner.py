@@ -10,6 +10,7 @@ import time
 import traceback
 
 from bim_capsule.io.atomic import write_json_atomic
+from bim_capsule.io.config import config_to_dict
 
 from .case_analysis import analysis_key, analyze_case, case_metadata
 from .report import write_study_outputs
@@ -120,7 +121,8 @@ def _run_case(spec, rec):
                                 "status": status})
         info["wall_s_total"] = case_wall_s(info)              # this run's, a rerun's from its start
         info.update(status=status, t_end=cfg.run.t_end, label=spec.get("label", ""),
-                    overrides=spec.get("overrides", {}), config=spec["config"])
+                    overrides=spec.get("overrides", {}), config=spec["config"],
+                    resolved_config=config_to_dict(cfg))
         write_json_atomic(case_json, info)
         actions.append(action)
 

@@ -53,7 +53,7 @@ def stored_result(case_dirs, cfg):
     the first of case_dirs whose case.json says "completed" and that holds its analysis.json.
     Returns None (none there) or {"case_dir", "t_end", "same"}, where same says whether it was
     run in cfg's configuration to γ̇t >= cfg.run.t_end, and "why" what differs when not."""
-    from bim_capsule.io.config import parse_config
+    from bim_capsule.io.config import parse_config, with_previous_defaults
     for d in case_dirs:
         info = read_json(os.path.join(d, "case.json"))
         if not info or info.get("status") != "completed" or not info.get("config"):
@@ -62,7 +62,10 @@ def stored_result(case_dirs, cfg):
             continue
         t_end = float(info.get("t_end") or 0.0)
         try:
-            diff = config_difference(parse_config(info["config"]), cfg)
+            # the resolved configuration (written since the default of run.near_plan_rebuild
+            # changed), else the raw one with the defaults of the version that wrote it
+            raw = info.get("resolved_config") or with_previous_defaults(info["config"])
+            diff = config_difference(parse_config(raw), cfg)
         except (ValueError, TypeError) as e:        # a configuration this version cannot read
             diff = [f"an unreadable configuration ({e})"]
         why = (f"another configuration (differs in {', '.join(diff)})" if diff else
