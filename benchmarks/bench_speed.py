@@ -18,8 +18,9 @@ does: with a near-field plan built at another state, the same deformation at hal
 "max rel diff": max |u_new − u_old| / max |u_old − u∞| at the same positions.
 
 Stiff run: the headline case at level --stiff-level, γ̇t 0 → --stiff-t at each code's defaults
-(tolerance; near-field plan: reused since 2026-12-21, fresh rules before), output every 0.05, old and new alternating for --stiff-rounds rounds: wall time, steps, rejected
-steps, velocity evaluations, Jacobian builds, LU factorisations, near-field plans, peak RSS, and
+(tolerance; near-field plan: reused since 2026-12-21, fresh rules before), output every 0.05,
+old and new alternating for --stiff-rounds rounds: wall time, steps, rejected steps, velocity
+evaluations, Jacobian builds, LU factorisations, near-field plans, peak RSS, and
 the accuracy: max |Δp|, max |Δn| over the run against the same level at rtol --ref-rtol (1e-7,
 atol rtol/100, new code, fresh near-field rules), and between old and new.
 """
