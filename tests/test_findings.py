@@ -70,6 +70,47 @@ def test_different_classes_are_not_the_same_orbit_and_one_start_decides_nothing(
     assert long_time_orbits(one)[0].startswith("not decided")
 
 
+def _repeat_entries(second, copies=(), duplicate=False):
+    """One study holding three runs of the start β = 0.5 with other numerics (C_eff 1.0, 1.2, 0.8:
+    s.d. 0.2), each with a tiny within-run error, and a second start β = 1.0 with C_eff `second`."""
+    def cfg(**run):
+        return {"config": {"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": 2},
+                           "membrane": {"law": "skalak", "Ca": 0.12, "C": 50.0, "kappa_b": 0.04},
+                           "initial": {"alpha_deg": 0.0, "beta_deg": 28.65},
+                           "run": dict({"t_end": 1500.0, "rtol": 1e-4}, **run)}}
+    rows = [(SimpleNamespace(name="base", overrides={}), analysis(C=50.0, C_eff=1.0, C_eff_se=0.01), cfg()),
+            (SimpleNamespace(name="rtol", overrides={}), analysis(C=50.0, C_eff=1.2, C_eff_se=0.01, rtol=2.5e-5),
+             cfg(rtol=2.5e-5)),
+            (SimpleNamespace(name="cheap", overrides={"run.jacobian": "cheap"}),
+             analysis(C=50.0, C_eff=0.8, C_eff_se=0.01), cfg(near_plan_rebuild=0.1)),
+            (SimpleNamespace(name="other", overrides={}), analysis(C=50.0, beta=1.0, C_eff=second, C_eff_se=0.01),
+             {})]
+    for name, v in copies:          # copies of another study's run: not one more repeat
+        rows.append((SimpleNamespace(name=name, overrides={}), analysis(C=50.0, C_eff=v, C_eff_se=0.01),
+                     dict(cfg(), copied_from="elsewhere")))
+    if duplicate:                   # the same configuration run twice (longer): the same run
+        rows.append((SimpleNamespace(name="again", overrides={}), analysis(C=50.0, C_eff=1.0, C_eff_se=0.01),
+                     dict(cfg(), config=dict(cfg()["config"], run={"t_end": 3000.0, "rtol": 1e-4}))))
+    return [(SimpleNamespace(name="s"), rows, None)]
+
+
+def test_two_starts_differ_only_beyond_the_run_to_run_spread_of_one_start():
+    recs = case_records(_repeat_entries(1.2))
+    rr = recs[0]["run_to_run"]
+    assert rr["n"] == 3 and rr["sd"] == pytest.approx(0.2, rel=1e-9)
+    # 1.2 against 0.8 is 28 within-run errors apart but 1.4σ with the spread: the same orbit
+    text, used, v = long_time_orbits(recs)
+    assert v == ("yes",) and "run-to-run spread 0.2" in text
+    assert long_time_orbits(case_records(_repeat_entries(2.5)))[2] == ("no",)     # 5σ with the spread
+    # copies and a second run of one configuration are not independent repeats
+    same = case_records(_repeat_entries(1.2, copies=[("copy", 1.0), ("copy2", 1.0)], duplicate=True))
+    assert same[0]["run_to_run"]["n"] == 3 and same[0]["run_to_run"]["sd"] == pytest.approx(0.2, rel=1e-9)
+    # without repeats of one start the within-run errors decide, and the answer says so
+    two = [(SimpleNamespace(name="s"), _repeat_entries(1.2)[0][1][::3], None)]
+    text, _, v = long_time_orbits(case_records(two))
+    assert v == ("no",) and "within-run ones only" in text
+
+
 def test_drift_counts_only_significant_drifts_and_skips_numerics_cases():
     kw = dict(com_y_drift=1e-3, com_y_drift_se=1e-4, com_y_drift_significant=True,
               com_z_drift=1e-5, com_z_drift_se=1e-4, com_z_drift_significant=False)

@@ -7,16 +7,21 @@ analysis.json's *_se) when its analysis has one; else, for C_eff and ℓ_eff, th
 the mean of its convergence blocks' values, σ_blocks/√n ("block s.e."); else none, and an answer
 that needs one is "not decided". Slopes are weighted least-squares fits with those errors; their
 standard error is scaled up by √(χ²/dof) when the points scatter more than their errors allow.
-A slope or a difference is called significant above 2 standard errors.
+A slope or a difference is called significant above 2 standard errors. Whether two starts reach
+one orbit also counts the run-to-run spread of repeats of one start (run_to_run), where there are
+repeats.
 """
 import math
 
+from .state import run_signature
 from .tables import case_blocks, dev_se, finite_block_C, mean_var
 
 C_VALUES = (1.0, 10.0, 50.0)
 Z_SIGNIFICANT = 2.0           # |value| / s.e. above this: significant (≈ 95 %)
 LONG_WINDOW = 500.0           # a window starting at or after this γ̇t is a long-time one
 N_FIXED_DEG = 10.0            # n "stays fixed" when it never turns further than this from its start
+REPEAT_DEG = 2.0              # starts whose α and β differ by at most this are repeats of one start
+MIN_REPEATS = 3               # distinct runs of one start needed for a run-to-run spread
 
 
 # ------------------------------------------------------------------------------ case records
@@ -25,7 +30,9 @@ def case_records(entries):
     """One flat record per analysed case of every study: entries [(study, rows, doc)] as in
     index.render_index. Keys: study, case, C, shape, K, Ca, level, rtol, alpha, beta (rad),
     t0, t1 (window, γ̇t), cls (orbit class), s (the analysis dict), numerics (True when the case
-    overrides a run.* setting other than the tolerance, e.g. an opt-in speed-up)."""
+    overrides a run.* setting other than the tolerance, e.g. an opt-in speed-up), signature
+    (state.run_signature: equal for the same deterministic run), copied (a copy of another
+    study's run), run_to_run (run_to_run's spread at the case's physical parameters, or None)."""
     out = []
     for study, rows, _ in entries:
         for c, s, info in rows:
@@ -40,7 +47,50 @@ def case_records(entries):
                         "rtol": s.get("rtol"), "alpha": s.get("alpha"), "beta": s.get("beta"),
                         "bending": s.get("bending_scheme", "meyer"),
                         "t0": win[0], "t1": win[1], "cls": s.get("orbit_type"), "s": s,
-                        "numerics": numerics})
+                        "numerics": numerics, "signature": run_signature(info),
+                        "copied": bool((info or {}).get("copied_from"))})
+    spread = run_to_run(out)
+    for r in out:
+        r["run_to_run"] = spread.get(_physics_key(r))
+    return out
+
+
+def _physics_key(r):
+    return (r["C"], r["shape"], r["r_p"], r["K"], r["Ca"], r["level"], r["bending"])
+
+
+def run_to_run(recs):
+    """How far one start's long-time C_eff moves between runs that differ only in numerics (the
+    tolerance, an opt-in speed-up, the Jacobian) or by a start at most REPEAT_DEG away: perturbations
+    of the size of the discretisation, which an orbit sensitive to them turns into different
+    long-time orbits (c50-robustness). Among the long-time cases with a C_eff at one set of physical
+    parameters (numerics variants included; copies and runs with the same signature counted once),
+    the largest set of starts within REPEAT_DEG of one case's start with at least MIN_REPEATS
+    distinct runs gives the sample standard deviation of their C_eff. Returns {physics key:
+    {"sd", "n", "cases"}}; parameters without such a set are absent."""
+    tol = math.radians(REPEAT_DEG)
+    groups = {}
+    for r in recs:
+        if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
+            continue
+        v = value_se(r["s"], "C_eff")[0]
+        if v is not None:
+            groups.setdefault(_physics_key(r), []).append((r, v))
+    out = {}
+    for key, g in groups.items():
+        best = []
+        for r0, _ in g:
+            distinct = {}
+            for r, v in g:
+                if abs(r["alpha"] - r0["alpha"]) <= tol and abs(r["beta"] - r0["beta"]) <= tol:
+                    distinct.setdefault(r["signature"] or (r["study"], r["case"]), (r, v))
+            if len(distinct) > len(best):
+                best = list(distinct.values())
+        if len(best) >= MIN_REPEATS:
+            vals = [v for _, v in best]
+            m = sum(vals) / len(vals)
+            out[key] = {"sd": math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1)),
+                        "n": len(vals), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
     return out
 
 
@@ -166,9 +216,29 @@ def _orbit_key(r):
     return (r["shape"], r["r_p"], r["K"], r["Ca"], r["level"], r["rtol"], r["bending"])
 
 
+def _largest_difference(fin, sd):
+    """(z, case a, case b): the largest |C_eff_a − C_eff_b| / √(e_a² + e_b² + 2 sd²) over the pairs of
+    fin [(record, value, se)] from different starts; None with no such pair."""
+    return max(((abs(a[1] - b[1]) / math.sqrt(a[2] ** 2 + b[2] ** 2 + 2 * sd * sd), a[0], b[0])
+                for i, a in enumerate(fin) for b in fin[i + 1:]
+                if (a[0]["alpha"], a[0]["beta"]) != (b[0]["alpha"], b[0]["beta"])),
+               key=lambda t: t[0], default=None)
+
+
+def _spread_text(rr):
+    if not rr:
+        return ("no start at these parameters was run more than twice with other numerics: the errors "
+                "are the within-run ones only")
+    return (f"with the run-to-run spread {rr['sd']:.2g} in quadrature (s.d. of C_eff over {rr['n']} "
+            f"runs of one start with other numerics: {', '.join(rr['cases'][:6])}"
+            + (" …" if len(rr["cases"]) > 6 else "") + ")")
+
+
 def long_time_orbits(recs):
     """Long time: do different initial orientations reach the same orbit (C_eff and ℓ_eff equal
-    within their errors)?"""
+    within their errors)? Each C_eff's error is its sub-window (or block) standard error and, where
+    the parameters have one, run_to_run's spread in quadrature: two starts differ only beyond what
+    repeated runs of one start differ by."""
     lng = [r for r in recs if (r["K"] or 0) > 0 and not r["numerics"] and r["t0"] is not None
            and r["t0"] >= LONG_WINDOW]
     groups = {}
@@ -180,13 +250,23 @@ def long_time_orbits(recs):
     texts, used, verdicts = [], [], []
     for key, g in groups.items():
         used += g
+        rr = next((r["run_to_run"] for r in g if r.get("run_to_run")), None)
+        sd = rr["sd"] if rr else 0.0
         classes = sorted({r["cls"] or "?" for r in g})
         vals = [(r, *value_se(r["s"], "C_eff")) for r in g]
         desc = f"K {key[2]:g}, Ca {key[3]:g}, level {key[4]}, rtol {key[5]:g}: "
         if len(classes) > 1:
-            texts.append(desc + "no: the classes differ (" + ", ".join(
+            text = desc + "no: the classes differ (" + ", ".join(
                 f"{r['case']} {r['cls']}" + ("" if v is None else f" C_eff {_pm(v, e)}")
-                for r, v, e, _ in vals) + ")")
+                for r, v, e, _ in vals) + ")"
+            # within the most common class: the same comparison as for one class
+            top = max(classes, key=lambda c: sum(r["cls"] == c for r in g))
+            fin = [(r, v, e) for r, v, e, _ in vals if r["cls"] == top and v is not None and e is not None]
+            worst = _largest_difference(fin, sd)
+            if worst is not None:
+                text += (f"; among the {top} ones the largest C_eff difference is {worst[0]:.1f}σ "
+                         f"({worst[1]['case']} vs {worst[2]['case']}), {_spread_text(rr)}")
+            texts.append(text)
             verdicts.append((key, "no"))
             continue
         fin = [(r, v, e) for r, v, e, _ in vals if v is not None]
@@ -194,18 +274,15 @@ def long_time_orbits(recs):
             texts.append(desc + f"not decided: C_eff without an error in some of {len(g)} cases "
                                 f"(all {classes[0]})")
             continue
-        worst = max(((abs(a[1] - b[1]) / math.hypot(a[2], b[2]), a[0], b[0])
-                     for i, a in enumerate(fin) for b in fin[i + 1:]
-                     if (a[0]["alpha"], a[0]["beta"]) != (b[0]["alpha"], b[0]["beta"])),
-                    key=lambda t: t[0], default=None)
+        worst = _largest_difference(fin, sd)
         each = ", ".join(f"{r['case']} {_pm(v, e)}" for r, v, e in fin)
         if worst is None:
             continue
         same = worst[0] <= Z_SIGNIFICANT
         verdicts.append((key, "yes" if same else "no"))
         texts.append(desc + ("yes" if same else "no") + f" (C_eff: {each}; largest difference "
-                     f"{worst[0]:.1f}σ, {worst[1]['case']} vs {worst[2]['case']}; windows from "
-                     f"γ̇t {min(r['t0'] for r in g):g})")
+                     f"{worst[0]:.1f}σ, {worst[1]['case']} vs {worst[2]['case']}, {_spread_text(rr)}; "
+                     f"windows from γ̇t {min(r['t0'] for r in g):g})")
     return "; ".join(texts), used, (tuple(v for _, v in verdicts) or None)
 
 

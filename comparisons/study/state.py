@@ -48,6 +48,29 @@ def stored_run(case_dir):
             "t_last": t_last, "t_end": cfg.run.t_end}
 
 
+OUTPUT_KEYS = ("run.output_every", "run.snapshot_every")
+
+
+def run_signature(info):
+    """The resolved configuration of a stored case (its case.json as a dict: "resolved_config",
+    else the raw "config" with the defaults of the version that wrote it), without the keys that
+    do not change the trajectory (RESUMABLE_KEYS and the output intervals, whose samples are
+    interpolated inside the steps), as a hashable tuple of ("table.key", value):
+    two cases with the same signature are the same deterministic run. None when the case records
+    no configuration or one this version cannot read."""
+    from bim_capsule.io.config import RESUMABLE_KEYS, config_to_dict, parse_config, with_previous_defaults
+    info = info or {}
+    raw = info.get("resolved_config") or (with_previous_defaults(info["config"]) if info.get("config") else None)
+    if not raw:
+        return None
+    try:
+        d = config_to_dict(parse_config(raw))
+    except (ValueError, TypeError):
+        return None
+    return tuple(sorted((f"{t}.{k}", repr(v)) for t, tab in d.items() if isinstance(tab, dict)
+                        for k, v in tab.items() if f"{t}.{k}" not in RESUMABLE_KEYS + OUTPUT_KEYS))
+
+
 def stored_result(case_dirs, cfg):
     """A finished case whose trajectory is not here (e.g. results committed on another machine):
     the first of case_dirs whose case.json says "completed" and that holds its analysis.json.
