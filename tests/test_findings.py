@@ -219,3 +219,15 @@ def test_the_mesh_row_compares_levels_of_one_case_within_their_errors(c3, se, ve
     text, _, v = mesh_convergence(recs)
     assert "folded" in text and v == (("sens", 0.36, 3, "converged"),)
     assert mesh_convergence(case_records(entries(("s", "a", analysis(C_eff=1.0), None))))[2] is None
+
+
+def test_the_mesh_row_counts_the_run_to_run_spread_of_the_coarse_level():
+    from comparisons.study.findings import cases_at_C, mesh_convergence
+    ent = _repeat_entries(1.2)
+    ent[0][1].append((SimpleNamespace(name="L3", overrides={}),
+                      analysis(C=50.0, level=3, C_eff=1.4, C_eff_se=0.01), {}))
+    text, used, v = mesh_convergence(cases_at_C(case_records(ent), 50.0))
+    # 1.4 against 1.0: 28 within-run errors, 1.4σ with level 2's spread 0.2 taken alike at level 3
+    assert v == (("s", 0.36, 3, "converged"),) and "run-to-run spread 0.2" in text and "+1.4σ" in text
+    alone = [(SimpleNamespace(name="s"), [ent[0][1][0], ent[0][1][-1]], None)]
+    assert mesh_convergence(case_records(alone))[2] == (("s", 0.36, 3, "not converged"),)

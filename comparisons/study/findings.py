@@ -392,7 +392,9 @@ def value_or_folded(s, key="C_eff"):
 def mesh_convergence(recs):
     """Is the level-2 answer converged? Pairs of cases alike in everything but the mesh level
     (same study, capsule, membrane, start, tolerance and window): C_eff at each level, the
-    difference in standard errors and in per cent of the level-2 value."""
+    difference in standard errors and in per cent of the level-2 value. The standard errors include
+    the run-to-run spread (run_to_run) where the parameters have one: a level that moves a start's
+    orbit by less than its repeats differ shows no mesh effect."""
     key = lambda r: (r["study"], r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["alpha"], r["beta"],
                      r["rtol"], r["t0"], r["t1"], r["bending"])
     groups = {}
@@ -416,11 +418,21 @@ def mesh_convergence(recs):
             if e is None or lo[2] is None:
                 parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % (no error)")
                 continue
-            z = (v - lo[1]) / math.hypot(e, lo[2])
+            # each level's run-to-run spread where known; a level without repeats is taken to
+            # scatter as the other one does
+            sd_lo = (lo[0].get("run_to_run") or {}).get("sd")
+            sd_hi = (r.get("run_to_run") or {}).get("sd")
+            sd_lo, sd_hi = (sd_lo if sd_lo is not None else sd_hi), (sd_hi if sd_hi is not None else sd_lo)
+            z = (v - lo[1]) / math.sqrt(e * e + lo[2] ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
             conv = abs(z) <= Z_SIGNIFICANT
             verdicts.append((k[0], k[3], r["level"], "converged" if conv else "not converged"))
+            spread = ("" if sd_lo is None else
+                      f", with the run-to-run spread {sd_lo:.2g} (level {lo[0]['level']})"
+                      + (f" and {sd_hi:.2g} (level {r['level']})" if r.get("run_to_run") else
+                         f", taken alike at level {r['level']}"))
             parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % "
-                         f"({z:+.1f}σ: level {lo[0]['level']} {'agrees within its errors' if conv else 'is not converged'})")
+                         f"({z:+.1f}σ{spread}: level {lo[0]['level']} "
+                         f"{'agrees within its errors' if conv else 'is not converged'})")
         texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
                      + "; ".join(parts))
     return "; ".join(texts), used, (tuple(verdicts) or None)
