@@ -460,7 +460,9 @@ def findings_lines(entries, C_values=C_VALUES):
          "has it, else σ_blocks/√n over its convergence blocks (\"block s.e.\"); slopes are weighted "
          "fits, their error scaled by √(χ²/dof) when the points scatter beyond their errors; "
          f"\"significant\" means beyond {Z_SIGNIFICANT:g} standard errors. Discretisation error is not "
-         "in these ±: the last row compares mesh levels where a case was run at two.", "",
+         "in these ±: the last row compares mesh levels where a case was run at two. The long-time and "
+         "mesh rows add, where one start was run at least 3 times with other numerics, the s.d. of "
+         "those runs' C_eff (the run-to-run spread) to each C_eff's error.", "",
          "| question | " + " | ".join(f"C = {C:g}" for C in C_values) + " |",
          "|---" * (len(C_values) + 1) + "|"]
     verdicts = []
