@@ -51,6 +51,16 @@ def stored_run(case_dir):
 OUTPUT_KEYS = ("run.output_every", "run.snapshot_every")
 
 
+def ran_config(info):
+    """The raw configuration a stored case ran (its case.json as a dict): "resolved_config" (written
+    since the default of run.near_plan_rebuild changed), else the raw "config" with the defaults of
+    the version that wrote it; None when it records neither."""
+    from bim_capsule.io.config import with_previous_defaults
+    if info.get("resolved_config"):
+        return info["resolved_config"]
+    return with_previous_defaults(info["config"]) if info.get("config") else None
+
+
 def run_signature(info):
     """The resolved configuration of a stored case (its case.json as a dict: "resolved_config",
     else the raw "config" with the defaults of the version that wrote it), without the keys that
@@ -58,9 +68,8 @@ def run_signature(info):
     interpolated inside the steps), as a hashable tuple of ("table.key", value):
     two cases with the same signature are the same deterministic run. None when the case records
     no configuration or one this version cannot read."""
-    from bim_capsule.io.config import RESUMABLE_KEYS, config_to_dict, parse_config, with_previous_defaults
-    info = info or {}
-    raw = info.get("resolved_config") or (with_previous_defaults(info["config"]) if info.get("config") else None)
+    from bim_capsule.io.config import RESUMABLE_KEYS, config_to_dict, parse_config
+    raw = ran_config(info or {})
     if not raw:
         return None
     try:
@@ -76,7 +85,7 @@ def stored_result(case_dirs, cfg):
     the first of case_dirs whose case.json says "completed" and that holds its analysis.json.
     Returns None (none there) or {"case_dir", "t_end", "same"}, where same says whether it was
     run in cfg's configuration to γ̇t >= cfg.run.t_end, and "why" what differs when not."""
-    from bim_capsule.io.config import parse_config, with_previous_defaults
+    from bim_capsule.io.config import parse_config
     for d in case_dirs:
         info = read_json(os.path.join(d, "case.json"))
         if not info or info.get("status") != "completed" or not info.get("config"):
@@ -85,10 +94,7 @@ def stored_result(case_dirs, cfg):
             continue
         t_end = float(info.get("t_end") or 0.0)
         try:
-            # the resolved configuration (written since the default of run.near_plan_rebuild
-            # changed), else the raw one with the defaults of the version that wrote it
-            raw = info.get("resolved_config") or with_previous_defaults(info["config"])
-            diff = config_difference(parse_config(raw), cfg)
+            diff = config_difference(parse_config(ran_config(info)), cfg)
         except (ValueError, TypeError) as e:        # a configuration this version cannot read
             diff = [f"an unreadable configuration ({e})"]
         why = (f"another configuration (differs in {', '.join(diff)})" if diff else
