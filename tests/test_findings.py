@@ -231,3 +231,27 @@ def test_the_mesh_row_counts_the_run_to_run_spread_of_the_coarse_level():
     assert v == (("s", 0.36, 3, "converged"),) and "run-to-run spread 0.2" in text and "+1.4σ" in text
     alone = [(SimpleNamespace(name="s"), [ent[0][1][0], ent[0][1][-1]], None)]
     assert mesh_convergence(case_records(alone))[2] == (("s", 0.36, 3, "not converged"),)
+
+
+def test_answers_resting_on_an_unconverged_level_2_say_so_with_the_finer_level_beside_them():
+    """Issue 19: where the mesh row finds level 2 not converged, each other answer that uses a
+    level-2 case of that model carries the level-3 value; a converged level 2 adds nothing."""
+    def cases(c3, se):
+        return entries(
+            ("sens", "baseline", analysis(alpha=0.0, C_eff=1.0, C_eff_se=se), None),
+            ("sens", "level3", analysis(alpha=0.0, level=3, C_eff=c3, C_eff_se=se), None),
+            ("long", "b", analysis(alpha=0.3, C_eff=1.02, C_eff_se=se), None),
+            ("long", "other-Ca", analysis(Ca=0.06, alpha=0.3, C_eff=1.0, C_eff_se=se), None))
+    L = "\n".join(findings_lines(cases(1.5, 0.01)))
+    long_row = next(l for l in L.splitlines() if l.startswith("| Long time"))
+    mesh_row = next(l for l in L.splitlines() if l.startswith("| Mesh"))
+    # the C = 1 cell of the long-time row: level 3's 1.5 beside level 2's 1.0 (+50 %, 35σ)
+    c1 = long_row.split(" | ")[1]
+    assert "level 2 is not converged for K 0.36, Ca 0.12" in c1
+    assert "level 3 gives C_eff 1.5 ± 0.01 (sens/level3) against 1 ± 0.01 at level 2" in c1
+    assert "+50 %" in c1 and "sens/baseline" in c1 and "other-Ca" not in c1.split("not converged")[1]
+    assert "level 2 is not converged for" not in mesh_row                  # the mesh row says it itself
+    assert "level 2 is not converged for" not in long_row.split(" | ")[3]   # C = 50: no cases
+    # level 3 within the errors: no caveat anywhere
+    L = "\n".join(findings_lines(cases(1.01, 0.01)))
+    assert "level 2 is not converged for" not in L

@@ -389,53 +389,115 @@ def value_or_folded(s, key="C_eff"):
     return v, e, v is not None
 
 
-def mesh_convergence(recs):
-    """Is the level-2 answer converged? Pairs of cases alike in everything but the mesh level
-    (same study, capsule, membrane, start, tolerance and window): C_eff at each level, the
-    difference in standard errors and in per cent of the level-2 value. The standard errors include
-    the run-to-run spread (run_to_run) where the parameters have one: a level that moves a start's
-    orbit by less than its repeats differ shows no mesh effect."""
-    key = lambda r: (r["study"], r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["alpha"], r["beta"],
-                     r["rtol"], r["t0"], r["t1"], r["bending"])
+def _mesh_key(r):
+    return (r["study"], r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["alpha"], r["beta"],
+            r["rtol"], r["t0"], r["t1"], r["bending"])
+
+
+def mesh_pairs(recs):
+    """The level comparisons of mesh_convergence: per group of cases alike in everything but the
+    mesh level (same study, capsule, membrane, start, tolerance and window), (group key, the records
+    by level, [comparison of each finer level with the coarsest]). A comparison is a dict: lo, hi
+    (records), v_lo, e_lo, v_hi, e_hi (C_eff or its folded fit, and s.e.), folded_lo, folded_hi,
+    pct (100 (v_hi − v_lo)/v_lo), and, when both have an error, z (the difference over the errors,
+    each level's run-to-run spread in quadrature), sd_lo, sd_hi (the spreads used; a level without
+    repeats taken to scatter as the other one does) and converged (|z| ≤ Z_SIGNIFICANT)."""
     groups = {}
     for r in recs:
         if r["level"] is not None:
-            groups.setdefault(key(r), []).append(r)
-    groups = {k: g for k, g in groups.items() if len({r["level"] for r in g}) >= 2}
-    if not groups:
-        return "not decided: no case run at two mesh levels", [], None
-    texts, used, verdicts = [], [], []
+            groups.setdefault(_mesh_key(r), []).append(r)
+    out = []
     for k, g in groups.items():
+        if len({r["level"] for r in g}) < 2:
+            continue
         g = sorted(g, key=lambda r: r["level"])
         vals = [(r, *value_or_folded(r["s"])) for r in g]
+        lo, v_lo, e_lo, f_lo = vals[0]
+        comps = []
+        for hi, v_hi, e_hi, f_hi in vals[1:]:
+            if v_hi is None or v_lo is None:
+                continue
+            c = {"lo": lo, "hi": hi, "v_lo": v_lo, "e_lo": e_lo, "v_hi": v_hi, "e_hi": e_hi,
+                 "folded_lo": f_lo, "folded_hi": f_hi, "pct": 100.0 * (v_hi - v_lo) / v_lo}
+            if e_hi is not None and e_lo is not None:
+                sd_lo = (lo.get("run_to_run") or {}).get("sd")
+                sd_hi = (hi.get("run_to_run") or {}).get("sd")
+                sd_lo, sd_hi = (sd_lo if sd_lo is not None else sd_hi), (sd_hi if sd_hi is not None else sd_lo)
+                c["z"] = (v_hi - v_lo) / math.sqrt(e_hi ** 2 + e_lo ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
+                c.update(sd_lo=sd_lo, sd_hi=sd_hi, converged=abs(c["z"]) <= Z_SIGNIFICANT)
+            comps.append(c)
+        out.append((k, g, vals, comps))
+    return out
+
+
+def mesh_convergence(recs):
+    """Is the level-2 answer converged? Pairs of cases alike in everything but the mesh level
+    (mesh_pairs): C_eff at each level, the difference in standard errors and in per cent of the
+    level-2 value. The standard errors include the run-to-run spread (run_to_run) where the
+    parameters have one: a level that moves a start's orbit by less than its repeats differ shows
+    no mesh effect."""
+    pairs = mesh_pairs(recs)
+    if not pairs:
+        return "not decided: no case run at two mesh levels", [], None
+    texts, used, verdicts = [], [], []
+    for k, g, vals, comps in pairs:
         used += g
-        lo = vals[0]
         parts = [f"level {r['level']} ({r['case']}, {r['cls']}): C_eff {_pm(v, e)}" + (" folded" if f else "")
                  for r, v, e, f in vals if v is not None]
-        for r, v, e, _ in vals[1:]:
-            if v is None or lo[1] is None:
+        for c in comps:
+            lo, hi = c["lo"]["level"], c["hi"]["level"]
+            if "z" not in c:
+                parts.append(f"level {hi} − {lo}: {c['pct']:+.0f} % (no error)")
                 continue
-            if e is None or lo[2] is None:
-                parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % (no error)")
-                continue
-            # each level's run-to-run spread where known; a level without repeats is taken to
-            # scatter as the other one does
-            sd_lo = (lo[0].get("run_to_run") or {}).get("sd")
-            sd_hi = (r.get("run_to_run") or {}).get("sd")
-            sd_lo, sd_hi = (sd_lo if sd_lo is not None else sd_hi), (sd_hi if sd_hi is not None else sd_lo)
-            z = (v - lo[1]) / math.sqrt(e * e + lo[2] ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
-            conv = abs(z) <= Z_SIGNIFICANT
-            verdicts.append((k[0], k[3], r["level"], "converged" if conv else "not converged"))
-            spread = ("" if sd_lo is None else
-                      f", with the run-to-run spread {sd_lo:.2g} (level {lo[0]['level']})"
-                      + (f" and {sd_hi:.2g} (level {r['level']})" if r.get("run_to_run") else
-                         f", taken alike at level {r['level']}"))
-            parts.append(f"level {r['level']} − {lo[0]['level']}: {100 * (v - lo[1]) / lo[1]:+.0f} % "
-                         f"({z:+.1f}σ{spread}: level {lo[0]['level']} "
-                         f"{'agrees within its errors' if conv else 'is not converged'})")
+            verdicts.append((k[0], k[3], hi, "converged" if c["converged"] else "not converged"))
+            spread = ("" if c["sd_lo"] is None else
+                      f", with the run-to-run spread {c['sd_lo']:.2g} (level {lo})"
+                      + (f" and {c['sd_hi']:.2g} (level {hi})" if c["hi"].get("run_to_run") else
+                         f", taken alike at level {hi}"))
+            parts.append(f"level {hi} − {lo}: {c['pct']:+.0f} % ({c['z']:+.1f}σ{spread}: level {lo} "
+                         f"{'agrees within its errors' if c['converged'] else 'is not converged'})")
         texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
                      + "; ".join(parts))
     return "; ".join(texts), used, (tuple(verdicts) or None)
+
+
+def _model_key(r):
+    """The model a case computes, apart from the mesh and the start: capsule, membrane, bending."""
+    return (r["shape"], r["r_p"], r["K"], r["Ca"], r["C"], r["bending"])
+
+
+def level2_caveats(recs):
+    """Where the mesh comparison says level 2 is not converged: {model key (_model_key): the text
+    to put beside every level-2 answer of that model — the finer level's C_eff beside level 2's,
+    and the cases compared}. Models whose level 2 agrees with the finer level, or that were not
+    compared, are absent."""
+    out = {}
+    for _, _, _, comps in mesh_pairs(recs):
+        for c in comps:
+            if c.get("converged", True) or c["lo"]["level"] != 2:
+                continue
+            lo, hi = c["lo"], c["hi"]
+            fold = lambda f: " folded" if f else ""            # noqa: E731
+            out.setdefault(_model_key(lo), []).append(
+                f"level {hi['level']} gives C_eff {_pm(c['v_hi'], c['e_hi'])}{fold(c['folded_hi'])} "
+                f"({hi['study']}/{hi['case']}) against {_pm(c['v_lo'], c['e_lo'])}{fold(c['folded_lo'])} "
+                f"at level 2 ({lo['study']}/{lo['case']}), {c['pct']:+.0f} %, {c['z']:+.1f}σ")
+    return {k: "; ".join(v) for k, v in out.items()}
+
+
+def caveat_text(used, caveats):
+    """The sentence added to an answer resting on level-2 cases of a model whose level 2 is not
+    converged (level2_caveats), or "" when none of `used` is one."""
+    hit = {}
+    for r in used:
+        k = _model_key(r)
+        if r["level"] == 2 and k in caveats:
+            hit.setdefault(k, []).append(r)
+    return "".join(
+        f" — level 2 is not converged for K {k[2]:g}, Ca {k[3]:g}, {k[5]} bending (mesh row): "
+        f"{caveats[k]}; this answer's level-2 cases there: {_names(rs, 4)}"
+        for k, rs in hit.items())
+
 
 QUESTIONS = (
     ("Straight capsule (K = 0): in-plane tumbling from every start? How fast C_b → 1? p_z sign "
@@ -460,17 +522,21 @@ def findings_lines(entries, C_values=C_VALUES):
          "has it, else σ_blocks/√n over its convergence blocks (\"block s.e.\"); slopes are weighted "
          "fits, their error scaled by √(χ²/dof) when the points scatter beyond their errors; "
          f"\"significant\" means beyond {Z_SIGNIFICANT:g} standard errors. Discretisation error is not "
-         "in these ±: the last row compares mesh levels where a case was run at two. The long-time and "
+         "in these ±: the last row compares mesh levels where a case was run at two, and where it finds "
+         "level 2 not converged, every answer resting on level-2 cases of that model says so and "
+         "gives the finer level's C_eff beside level 2's. The long-time and "
          "mesh rows add, where one start was run at least 3 times with other numerics, the s.d. of "
          "those runs' C_eff (the run-to-run spread) to each C_eff's error.", "",
          "| question | " + " | ".join(f"C = {C:g}" for C in C_values) + " |",
          "|---" * (len(C_values) + 1) + "|"]
     verdicts = []
+    caveats = [level2_caveats(cases_at_C(recs, C)) for C in C_values]
     for q, fn in QUESTIONS:
         cells, row = [], []
-        for C in C_values:
+        for C, cav in zip(C_values, caveats):
             ans, used, verdict = fn(cases_at_C(recs, C))
-            cells.append(ans.replace("|", "/") + (f" — cases: {_names(used)}" if used else ""))
+            note = "" if fn is mesh_convergence else caveat_text(used, cav)
+            cells.append((ans + note).replace("|", "/") + (f" — cases: {_names(used)}" if used else ""))
             row.append(verdict)
         L.append(f"| {q} | " + " | ".join(cells) + " |")
         verdicts.append((q, row))
