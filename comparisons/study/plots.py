@@ -152,9 +152,10 @@ def plot_findings_maps(recs, stem, axis, line_key, C_values):
     """The Findings figure: C_eff (top) and ℓ_eff (bottom) against ``axis`` ("Ca" or "K"), one
     line per value of ``line_key`` (the other), one column per Skalak C, from the Ca × K map cases
     of findings.case_records: filled markers for the Jeffery-type orbits (kayaking, log-rolling),
-    open markers on a dashed line for the folded fits of the plane-crossing and transient ones (not
-    Jeffery constants); error bars are findings.value_or_folded's standard errors (the sub-window
-    s.e., else the block s.e.; none drawn where there is none). PNG + PDF."""
+    open markers for the folded fits of the plane-crossing and transient ones (not Jeffery
+    constants), and a dashed segment where either end is one; error bars are
+    findings.value_or_folded's standard errors (the sub-window s.e., else the block s.e.; none
+    drawn where there is none). PNG + PDF."""
     from matplotlib.figure import Figure
     from ..plots.save import save_figure
     from .findings import cases_at_C, map_cases, value_or_folded
@@ -172,9 +173,10 @@ def plot_findings_maps(recs, stem, axis, line_key, C_values):
                 if not vals:
                     continue
                 col = f"C{k % 10}"
-                ls = "--" if any(v[3] for v in vals) else "-"
-                ax.plot([v[0] for v in vals], [v[1] for v in vals], ls, color=col, lw=1,
-                        label=f"{line_key} = {g:g}")
+                # segment by segment: dashed where either end is a folded fit
+                for a, b in zip(vals, vals[1:]):
+                    ax.plot([a[0], b[0]], [a[1], b[1]], "--" if a[3] or b[3] else "-", color=col, lw=1)
+                ax.plot([], [], "-", color=col, lw=1, label=f"{line_key} = {g:g}")
                 for folded in (False, True):
                     sub = [v for v in vals if v[3] is folded]
                     if sub:
@@ -189,6 +191,6 @@ def plot_findings_maps(recs, stem, axis, line_key, C_values):
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
     fig.suptitle(f"C_eff and ℓ_eff against {axis}, lines by {line_key} (error bars: standard errors; "
-                 f"open markers, dashed: folded fits of plane-crossing orbits, not Jeffery constants)",
+                 f"open markers, dashed segments: folded fits of plane-crossing orbits, not Jeffery constants)",
                  fontsize=10)
     return save_figure(fig, stem)
