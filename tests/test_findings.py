@@ -255,3 +255,24 @@ def test_answers_resting_on_an_unconverged_level_2_say_so_with_the_finer_level_b
     # level 3 within the errors: no caveat anywhere
     L = "\n".join(findings_lines(cases(1.01, 0.01)))
     assert "level 2 is not converged for" not in L
+
+
+def test_two_starts_reach_one_orbit_only_if_their_l_eff_agree_too():
+    """Equal C_eff but ℓ_eff 10 errors apart: not the same orbit; within the errors: the same; and
+    the run-to-run spread of ℓ_eff over repeats of one start enters like C_eff's."""
+    def recs(l2, se=0.01):
+        return case_records(entries(
+            ("curved-long", "a", analysis(C_eff=1.0, C_eff_se=0.1, l_eff=3.0, l_eff_se=se), None),
+            ("curved-long", "b", analysis(beta=1.0, C_eff=1.0, C_eff_se=0.1, l_eff=l2, l_eff_se=se), None)))
+    text, _, v = long_time_orbits(recs(3.14))
+    assert v == ("no",) and "ℓ_eff: a 3 ± 0.01, b 3.14 ± 0.01; largest difference 9.9σ" in text
+    assert long_time_orbits(recs(3.01))[2] == ("yes",)
+    # three repeats of start a with ℓ_eff 2.9, 3.0, 3.1 (s.d. 0.1): b's 3.14 is 1σ away from 3.0
+    ent = entries(("s", "a", analysis(C=50.0, C_eff=1.0, C_eff_se=0.1, l_eff=3.0, l_eff_se=0.01), None),
+                  ("s", "a2", analysis(C=50.0, C_eff=1.0, C_eff_se=0.1, l_eff=2.9, l_eff_se=0.01, rtol=2e-5), None),
+                  ("s", "a3", analysis(C=50.0, C_eff=1.0, C_eff_se=0.1, l_eff=3.1, l_eff_se=0.01, rtol=3e-5), None),
+                  ("s", "b", analysis(C=50.0, beta=1.0, C_eff=1.0, C_eff_se=0.1, l_eff=3.14, l_eff_se=0.01), None))
+    r = case_records(ent)
+    assert r[0]["run_to_run"]["sd_l"] == pytest.approx(0.1, rel=1e-9)
+    text, _, v = long_time_orbits([x for x in r if x["rtol"] == 1e-4])
+    assert v == ("yes",) and "0.1 (ℓ_eff)" in text

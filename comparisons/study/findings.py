@@ -66,8 +66,9 @@ def run_to_run(recs):
     long-time orbits (c50-robustness). Among the long-time cases with a C_eff at one set of physical
     parameters (numerics variants included; copies and runs with the same signature counted once),
     the largest set of starts within REPEAT_DEG of one case's start with at least MIN_REPEATS
-    distinct runs gives the sample standard deviation of their C_eff. Returns {physics key:
-    {"sd", "n", "cases"}}; parameters without such a set are absent."""
+    distinct runs gives the sample standard deviation of their C_eff ("sd") and of their ℓ_eff
+    ("sd_l", None unless every one has an ℓ_eff). Returns {physics key: {"sd", "sd_l", "n",
+    "cases"}}; parameters without such a set are absent."""
     tol = math.radians(REPEAT_DEG)
     groups = {}
     for r in recs:
@@ -75,7 +76,7 @@ def run_to_run(recs):
             continue
         v = value_se(r["s"], "C_eff")[0]
         if v is not None:
-            groups.setdefault(_physics_key(r), []).append((r, v))
+            groups.setdefault(_physics_key(r), []).append((r, (v, value_se(r["s"], "l_eff")[0])))
     out = {}
     for key, g in groups.items():
         best = []
@@ -87,11 +88,16 @@ def run_to_run(recs):
             if len(distinct) > len(best):
                 best = list(distinct.values())
         if len(best) >= MIN_REPEATS:
-            vals = [v for _, v in best]
-            m = sum(vals) / len(vals)
-            out[key] = {"sd": math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1)),
-                        "n": len(vals), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
+            ls = [v[1] for _, v in best]
+            out[key] = {"sd": _sd([v[0] for _, v in best]),
+                        "sd_l": None if None in ls else _sd(ls),
+                        "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
     return out
+
+
+def _sd(vals):
+    m = sum(vals) / len(vals)
+    return math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
 
 
 def value_se(s, key):
@@ -217,8 +223,8 @@ def _orbit_key(r):
 
 
 def _largest_difference(fin, sd):
-    """(z, case a, case b): the largest |C_eff_a − C_eff_b| / √(e_a² + e_b² + 2 sd²) over the pairs of
-    fin [(record, value, se)] from different starts; None with no such pair."""
+    """(z, case a, case b): the largest |q_a − q_b| / √(e_a² + e_b² + 2 sd²) over the pairs of
+    fin [(record, value q, se e)] from different starts; None with no such pair."""
     return max(((abs(a[1] - b[1]) / math.sqrt(a[2] ** 2 + b[2] ** 2 + 2 * sd * sd), a[0], b[0])
                 for i, a in enumerate(fin) for b in fin[i + 1:]
                 if (a[0]["alpha"], a[0]["beta"]) != (b[0]["alpha"], b[0]["beta"])),
@@ -229,16 +235,41 @@ def _spread_text(rr):
     if not rr:
         return ("no start at these parameters was run more than twice with other numerics: the errors "
                 "are the within-run ones only")
-    return (f"with the run-to-run spread {rr['sd']:.2g} in quadrature (s.d. of C_eff over {rr['n']} "
+    both = f" (C_eff) and {rr['sd_l']:.2g} (ℓ_eff)" if rr.get("sd_l") is not None else ""
+    return (f"with the run-to-run spread {rr['sd']:.2g}{both} in quadrature (s.d. over {rr['n']} "
             f"runs of one start with other numerics: {', '.join(rr['cases'][:6])}"
             + (" …" if len(rr["cases"]) > 6 else "") + ")")
 
 
+def _same_orbit(g, rr):
+    """Compare C_eff and ℓ_eff over the records g (one class): (same?, text) with same None when
+    the C_eff's cannot be compared (fewer than two with an error, or all from one start). ℓ_eff
+    enters the verdict when every record has it with an error."""
+    out = []
+    for key, name, sd in (("C_eff", "C_eff", (rr or {}).get("sd")), ("l_eff", "ℓ_eff", (rr or {}).get("sd_l"))):
+        fin = [(r, *value_se(r["s"], key)[:2]) for r in g]
+        if any(v is None or e is None for _, v, e in fin):
+            out.append((name, None, None))
+            continue
+        out.append((name, _largest_difference(fin, sd or 0.0), fin))
+    (_, wc, fc), (_, wl, fl) = out
+    if wc is None:
+        return None, None
+    same = wc[0] <= Z_SIGNIFICANT and (wl is None or wl[0] <= Z_SIGNIFICANT)
+    parts = [f"{name}: " + ", ".join(f"{r['case']} {_pm(v, e)}" for r, v, e in fin)
+             + f"; largest difference {w[0]:.1f}σ, {w[1]['case']} vs {w[2]['case']}"
+             for name, w, fin in out if w is not None]
+    if wl is None:
+        parts.append("ℓ_eff not compared (without an error in some cases)")
+    return same, "; ".join(parts)
+
+
 def long_time_orbits(recs):
     """Long time: do different initial orientations reach the same orbit (C_eff and ℓ_eff equal
-    within their errors)? Each C_eff's error is its sub-window (or block) standard error and, where
+    within their errors)? Each value's error is its sub-window (or block) standard error and, where
     the parameters have one, run_to_run's spread in quadrature: two starts differ only beyond what
-    repeated runs of one start differ by."""
+    repeated runs of one start differ by. Orbits of different classes are not the same orbit; the
+    cases of the most common class are then compared among themselves too."""
     lng = [r for r in recs if (r["K"] or 0) > 0 and not r["numerics"] and r["t0"] is not None
            and r["t0"] >= LONG_WINDOW]
     groups = {}
@@ -251,37 +282,29 @@ def long_time_orbits(recs):
     for key, g in groups.items():
         used += g
         rr = next((r["run_to_run"] for r in g if r.get("run_to_run")), None)
-        sd = rr["sd"] if rr else 0.0
         classes = sorted({r["cls"] or "?" for r in g})
-        vals = [(r, *value_se(r["s"], "C_eff")) for r in g]
         desc = f"K {key[2]:g}, Ca {key[3]:g}, level {key[4]}, rtol {key[5]:g}: "
         if len(classes) > 1:
             text = desc + "no: the classes differ (" + ", ".join(
                 f"{r['case']} {r['cls']}" + ("" if v is None else f" C_eff {_pm(v, e)}")
-                for r, v, e, _ in vals) + ")"
+                for r in g for v, e, _ in [value_se(r["s"], "C_eff")]) + ")"
             # within the most common class: the same comparison as for one class
             top = max(classes, key=lambda c: sum(r["cls"] == c for r in g))
-            fin = [(r, v, e) for r, v, e, _ in vals if r["cls"] == top and v is not None and e is not None]
-            worst = _largest_difference(fin, sd)
-            if worst is not None:
-                text += (f"; among the {top} ones the largest C_eff difference is {worst[0]:.1f}σ "
-                         f"({worst[1]['case']} vs {worst[2]['case']}), {_spread_text(rr)}")
+            same, detail = _same_orbit([r for r in g if r["cls"] == top
+                                        and value_se(r["s"], "C_eff")[1] is not None], rr)
+            if detail is not None:
+                text += (f"; among the {top} ones {'they agree' if same else 'they differ'} ({detail}), "
+                         f"{_spread_text(rr)}")
             texts.append(text)
             verdicts.append((key, "no"))
             continue
-        fin = [(r, v, e) for r, v, e, _ in vals if v is not None]
-        if len(fin) < 2 or any(e is None for _, _, e in fin):
+        same, detail = _same_orbit(g, rr)
+        if detail is None:
             texts.append(desc + f"not decided: C_eff without an error in some of {len(g)} cases "
                                 f"(all {classes[0]})")
             continue
-        worst = _largest_difference(fin, sd)
-        each = ", ".join(f"{r['case']} {_pm(v, e)}" for r, v, e in fin)
-        if worst is None:
-            continue
-        same = worst[0] <= Z_SIGNIFICANT
         verdicts.append((key, "yes" if same else "no"))
-        texts.append(desc + ("yes" if same else "no") + f" (C_eff: {each}; largest difference "
-                     f"{worst[0]:.1f}σ, {worst[1]['case']} vs {worst[2]['case']}, {_spread_text(rr)}; "
+        texts.append(desc + ("yes" if same else "no") + f" ({detail}; {_spread_text(rr)}; "
                      f"windows from γ̇t {min(r['t0'] for r in g):g})")
     return "; ".join(texts), used, (tuple(v for _, v in verdicts) or None)
 
