@@ -12,6 +12,7 @@ one orbit also counts the run-to-run spread of repeats of one start (run_to_run)
 repeats.
 """
 import math
+import statistics
 
 from .state import run_signature
 from .tables import case_blocks, dev_se, finite_block_C, mean_var
@@ -89,15 +90,10 @@ def run_to_run(recs):
                 best = list(distinct.values())
         if len(best) >= MIN_REPEATS:
             ls = [v[1] for _, v in best]
-            out[key] = {"sd": _sd([v[0] for _, v in best]),
-                        "sd_l": None if None in ls else _sd(ls),
+            out[key] = {"sd": statistics.stdev([v[0] for _, v in best]),
+                        "sd_l": None if None in ls else statistics.stdev(ls),
                         "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
     return out
-
-
-def _sd(vals):
-    m = sum(vals) / len(vals)
-    return math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
 
 
 def value_se(s, key):
@@ -252,7 +248,7 @@ def _same_orbit(g, rr):
             out.append((name, None, None))
             continue
         out.append((name, _largest_difference(fin, sd or 0.0), fin))
-    (_, wc, fc), (_, wl, fl) = out
+    wc, wl = out[0][1], out[1][1]
     if wc is None:
         return None, None
     same = wc[0] <= Z_SIGNIFICANT and (wl is None or wl[0] <= Z_SIGNIFICANT)
