@@ -276,3 +276,23 @@ def test_two_starts_reach_one_orbit_only_if_their_l_eff_agree_too():
     assert r[0]["run_to_run"]["sd_l"] == pytest.approx(0.1, rel=1e-9)
     text, _, v = long_time_orbits([x for x in r if x["rtol"] == 1e-4])
     assert v == ("yes",) and "0.1 (ℓ_eff)" in text
+
+
+def test_the_straight_row_changes_with_C_when_only_one_C_comes_near_tumbling():
+    """Kayaking straight capsules at both C: the row is alike only if as many come near tumbling
+    (window-mean C_b ≥ 0.9) at each C."""
+    def straight(C, Ca, cb):
+        study = "sweep" if C == 1 else "sweep-C50"
+        return (study, f"Ca{Ca}-K0", analysis(C=C, K=0.0, Ca=Ca, window=(1000.0, 3000.0), cls="kayaking",
+                                              C_b_mean=cb, C_b_mean_se=0.01), None)
+    differ = findings_lines(entries(straight(1.0, 0.06, 0.6), straight(1.0, 0.12, 0.95),
+                                    straight(50.0, 0.06, 0.35), straight(50.0, 0.12, 0.4)))
+    row = next(x for x in differ if x.startswith("| Straight")).split(" | ")
+    assert "near in-plane tumbling) over the window in 1 of 2 cases, C_b from 0.6 to 0.95" in row[1]
+    assert "in 0 of 2 cases, C_b from 0.35 to 0.4" in row[3]
+    line = next(x for x in differ if x.startswith("Which answers"))
+    assert "two or more C: Straight capsule (K = 0)" in line
+    same = findings_lines(entries(straight(1.0, 0.06, 0.6), straight(1.0, 0.12, 0.8),
+                                  straight(50.0, 0.06, 0.35), straight(50.0, 0.12, 0.4)))
+    line = next(x for x in same if x.startswith("Which answers"))
+    assert "Alike: Straight capsule (K = 0) (C = 1, 50)" in line

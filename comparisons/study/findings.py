@@ -23,6 +23,7 @@ LONG_WINDOW = 500.0           # a window starting at or after this γ̇t is a lo
 N_FIXED_DEG = 10.0            # n "stays fixed" when it never turns further than this from its start
 REPEAT_DEG = 2.0              # starts whose α and β differ by at most this are repeats of one start
 MIN_REPEATS = 3               # distinct runs of one start needed for a run-to-run spread
+NEAR_TUMBLING_CB = 0.9        # a straight capsule whose window-mean C_b is at least this is near in-plane tumbling
 
 
 # ------------------------------------------------------------------------------ case records
@@ -181,13 +182,23 @@ def straight_tumbling(recs):
         rates.append(txt)
     if rates:
         parts.append("; ".join(rates))
+    cbs = [r["s"].get("C_b_mean") for r in st]
+    near = sum(1 for cb in cbs if cb is not None and cb >= NEAR_TUMBLING_CB)
+    n_cb = sum(1 for cb in cbs if cb is not None)
+    if n_cb:
+        parts.insert(1, f"C_b ≥ {NEAR_TUMBLING_CB:g} (near in-plane tumbling) over the window in {near} of {n_cb} "
+                        f"cases, C_b from {min(c for c in cbs if c is not None):.3g} to "
+                        f"{max(c for c in cbs if c is not None):.3g}")
     pert = [r for r in st if r["study"].startswith("straight-perturbed")]
     for r in pert:
         n = r["s"].get("pz_crossings_total", r["s"].get("pz_crossings"))
         parts.append(f"p_z sign changes in {r['study']}/{r['case']}: {n}")
     if not pert:
         parts.append("p_z sign: not decided (no straight-perturbed run)")
-    return "; ".join(parts), st, "all tumbling" if len(tumbling) == len(st) else "not all tumbling"
+    # compared across C: every start tumbling?, how many near tumbling (all / some / none)
+    near_class = None if not n_cb else "all" if near == n_cb else "some" if near else "none"
+    return ("; ".join(parts), st,
+            ("all tumbling" if len(tumbling) == len(st) else "not all tumbling", near_class))
 
 
 def early_orbits(recs):
