@@ -89,3 +89,50 @@ def test_rigid_like_capsule_tumbles_with_jeffery_period_at_large_steps():
           f"mean step {mean_step:.3g} = {mean_step / dt_ab2:.0f} × AB2's {dt_ab2:.2e}")
     assert abs(r["period_error"] - rigid["period_error"]) < 1.5e-3
     assert mean_step >= 100 * dt_ab2
+
+
+def test_a_trial_stage_outside_the_models_domain_rejects_the_step_instead_of_ending_the_run():
+    """velocity raising one of reject_on (membrane.DegenerateGeometry) at a trial stage or at the
+    new state: the step is rejected and retried smaller, and the run reaches the same solution."""
+    from bim_capsule.dynamics.rosenbrock import RosenbrockW
+    from bim_capsule.membrane import DegenerateGeometry
+    lam = np.array([-1.0, -40.0, -0.3])                       # dx/dt = λ x, one stiff component
+
+    def run(fail_calls, reject_on):
+        calls = [0]
+
+        def velocity(x):
+            calls[0] += 1
+            if calls[0] in fail_calls:
+                raise DegenerateGeometry("node 0: area ≤ 0")
+            return x * lam
+        s = RosenbrockW(velocity, lambda x: np.diag(np.tile(lam, len(x))), rtol=1e-6, atol=1e-9,
+                        t_stop=2.0, reject_on=reject_on)
+        s.start(0.0, np.ones((2, 3)))
+        while s.t < 2.0:
+            s.step()
+        return s.x, s.counters
+    x_ok, c_ok = run((), ())
+    x, c = run((5, 20, 21), (DegenerateGeometry,))            # stage and new-state failures
+    exact = np.exp(2.0 * lam) * np.ones((2, 3))
+    assert np.abs(x_ok - exact).max() < 1e-5 and np.abs(x - exact).max() < 1e-5
+    assert c["rejected"] >= c_ok["rejected"] + 2
+    with pytest.raises(DegenerateGeometry):                   # without reject_on it still ends the run
+        run((5,), ())
+
+
+def test_an_output_sample_outside_the_energy_schemes_domain_records_nan_energies():
+    from bim_capsule.dynamics.simulation import measure
+    from bim_capsule.geometry.topology import edges
+    cfg = parse_config({"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": 1},
+                        "membrane": {"Ca": 0.12, "bending_scheme": "energy"}})
+    model = CapsuleModel.from_config(cfg)
+    x = model.rest.x.copy()
+    e = edges(model.faces)
+    ok = measure(x, model, e)
+    assert np.isfinite(ok["energy"]) and ok["energy_bending"] == pytest.approx(0.0, abs=1e-12)
+    i = model.faces[0, 0]                                     # pull one node far through the surface
+    x[i] = x[i] - 3.0 * (x[i] - x.mean(axis=0))
+    bad = measure(x, model, e)
+    assert np.isnan(bad["energy"]) and np.isnan(bad["energy_bending"])
+    assert np.isfinite(bad["p"]).all() and np.isfinite(bad["volume"])

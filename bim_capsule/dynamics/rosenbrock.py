@@ -49,12 +49,15 @@ class RosenbrockW:
     velocity : (N, 3) → (N, 3);  jacobian : (N, 3) → dense (3N, 3N) ∂u/∂x (approximation)
     rtol, atol : error tolerances (mixed, RMS norm);  dt0, dt_max : first and largest step (1/γ̇)
     t_stop : the integrator never steps past t_stop;  jac_every : steps between Jacobian rebuilds
+    reject_on : exception types that velocity may raise at a trial stage whose geometry is outside
+        the model's domain (e.g. membrane.DegenerateGeometry): the step is then rejected and
+        retried with h/5, as for a non-finite error estimate
     """
     name = "implicit"
 
     def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0),
-                 near_plan=None, plan_rebuild=0.1):
+                 near_plan=None, plan_rebuild=0.1, reject_on=()):
         self.velocity, self.jacobian = velocity, jacobian
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
@@ -63,6 +66,7 @@ class RosenbrockW:
         self.keep_h = keep_h
         self.near_plan = near_plan if plan_rebuild > 0 else None
         self.plan_rebuild = float(plan_rebuild)
+        self.reject_on = tuple(reject_on)
         self.xP = None
         self.counters = {"steps": 0, "rejected": 0, "evaluations": 0, "jacobians": 0, "factorizations": 0,
                          "plans": 0}
@@ -142,7 +146,10 @@ class RosenbrockW:
                 fi = self.u.ravel()
             else:
                 yi = y0 + h * sum(A[i, j] * k[j] for j in range(i) if A[i, j])
-                fi = self._f(yi.reshape(shape)).ravel()
+                try:
+                    fi = self._f(yi.reshape(shape)).ravel()
+                except self.reject_on:          # the trial stage left the model's domain: reject
+                    return self.x, np.inf
             rhs = fi + h * to_lab(self.J @ to_body(sum(G[i, j] * k[j] for j in range(i)))) if i else fi
             k.append(to_lab(sla.lu_solve(lu, to_body(rhs), check_finite=False)))
         y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
@@ -165,14 +172,18 @@ class RosenbrockW:
             ok = np.isfinite(e) and e <= 1.0
             fac = 0.9 * (e if e > 0 else 1e-10) ** (-1.0 / (ORDER_EMBEDDED + 1)) if np.isfinite(e) else 0.2
             if ok:
-                break
+                try:
+                    u1 = self._f(x1)
+                    break
+                except self.reject_on:          # the new state left the model's domain: reject
+                    fac = 0.2
             self.counters["rejected"] += 1
             self.h = h * min(1.0, max(0.2, fac))
             if self.jac_age > 0:
                 self._new_jacobian()
         t0, x0, u0 = self.t, self.x, self.u
         self.t = self.t + h if self.t + h < self.t_stop else self.t_stop
-        self.x, self.u = x1, self._f(x1)
+        self.x, self.u = x1, u1
         self.counters["steps"] += 1
         self.jac_age += 1
         # keep h (and the LU factors) for modest proposed growth
@@ -193,6 +204,7 @@ def best_rotation(a, b):
 
 def make_implicit_stepper(cfg, model):
     """The RosenbrockW stepper of a RunConfig for a CapsuleModel, with the coloured FD Jacobian."""
+    from ..membrane import DegenerateGeometry
     from .jacobian import distance_coloring, velocity_jacobian
     n = len(model.rest.x)
     colors, support = distance_coloring(model.faces, n)
@@ -201,7 +213,8 @@ def make_implicit_stepper(cfg, model):
     return RosenbrockW(model.velocity, lambda x: velocity_jacobian(model, x, colors, support, scheme),
                        rtol=cfg.run.rtol, atol=cfg.run.atol, dt0=min(1e-2, cfg.run.dt_max),
                        dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end,
-                       near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild)
+                       near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild,
+                       reject_on=(DegenerateGeometry,))
 
 
 class _ModelPlan:

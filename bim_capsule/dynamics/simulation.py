@@ -26,6 +26,7 @@ from ..io.atomic import write_text_atomic
 from ..io.config import RunConfig, config_difference, dumps_config, loads_config
 from ..io.lock import folder_lock
 from ..io.trajectory import SERIES, read_trajectory, remove_temporaries, write_trajectory
+from ..membrane import DegenerateGeometry
 from .ab2 import AB2, ab2_step_size, hermite
 from .interrupt import RunInterrupted, deferred_signals
 from .model import CapsuleModel
@@ -62,7 +63,10 @@ def make_stepper(cfg: RunConfig, model: CapsuleModel, x0):
 def measure(x, model: CapsuleModel, edge_list):
     """Observables of one configuration: p, n, com, volume, area, energies, edge extremes."""
     r = model.rest
-    e_in, e_b = model.membrane.energy(x)
+    try:
+        e_in, e_b = model.membrane.energy(x)
+    except DegenerateGeometry:      # an interpolated sample outside the energy scheme's domain
+        e_in, e_b = np.nan, np.nan
     le = edge_lengths(x, edge_list)
     return {"p": end_to_end(x, r.tips), "n": body_normal(x, r.tips, r.marker),
             "com": volume_centroid(x, r.faces), "volume": enclosed_volume(x, r.faces),

@@ -179,9 +179,14 @@ def edge_curvature(x, hg, area="voronoi"):
     return M / Ai, Ai
 
 
+class DegenerateGeometry(ValueError):
+    """A configuration outside the energy scheme's domain: a nodal area ≤ 0, where H = M/A is
+    undefined. The stiff integrator rejects a trial step that reaches one (it shrinks the step)."""
+
+
 def _refuse_area(area, bad, value):
-    """The ValueError for a nodal area ≤ 0 (node bad, area value), where H = M/A is undefined."""
-    raise ValueError(f"membrane.bending_scheme = \"energy\": the {area} area of node {bad} is "
+    """The DegenerateGeometry error for a nodal area ≤ 0 (node bad, area value), where H = M/A is undefined."""
+    raise DegenerateGeometry(f"membrane.bending_scheme = \"energy\": the {area} area of node {bad} is "
                      f"{value:.3g} ≤ 0 (obtuse triangles around it), so H = M/A is undefined; "
                      "use bending_scheme = \"meyer\" or a finer mesh")
 
