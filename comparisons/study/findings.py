@@ -168,27 +168,24 @@ def straight_tumbling(recs):
     parts = [f"in-plane tumbling at the end in {len(tumbling)} of {len(st)} cases"
              + ("" if len(tumbling) == len(st) else
                 " (others: " + ", ".join(f"{r['case']} {r['cls']}" for r in st if r not in tumbling) + ")")]
-    rates = []
+    rates, cbs = [], []
     for r in sorted(st, key=lambda r: (r["Ca"] or 0.0)):
         s = r["s"]
         cb, se = s.get("C_b_mean"), s.get("C_b_mean_se")
         if cb is None:
             continue
+        cbs.append(cb)
         txt = f"Ca {r['Ca']:g} ({r['study']}/{r['case']}): C_b {_pm(cb, se)}"
         tr, tse = s.get("C_b_trend"), s.get("C_b_trend_se")
         if tr is not None and r["t1"] > r["t0"]:
             rate = tr / (r["t1"] - r["t0"]) * 1000.0
             txt += f", dC_b/dt {_pm(rate, None if tse is None else tse / (r['t1'] - r['t0']) * 1000.0)} per 1000 γ̇t"
         rates.append(txt)
-    if rates:
+    near = sum(cb >= NEAR_TUMBLING_CB for cb in cbs)
+    if cbs:
+        parts.append(f"C_b ≥ {NEAR_TUMBLING_CB:g} (near in-plane tumbling) over the window in {near} of "
+                     f"{len(cbs)} cases, C_b from {min(cbs):.3g} to {max(cbs):.3g}")
         parts.append("; ".join(rates))
-    cbs = [r["s"].get("C_b_mean") for r in st]
-    near = sum(1 for cb in cbs if cb is not None and cb >= NEAR_TUMBLING_CB)
-    n_cb = sum(1 for cb in cbs if cb is not None)
-    if n_cb:
-        parts.insert(1, f"C_b ≥ {NEAR_TUMBLING_CB:g} (near in-plane tumbling) over the window in {near} of {n_cb} "
-                        f"cases, C_b from {min(c for c in cbs if c is not None):.3g} to "
-                        f"{max(c for c in cbs if c is not None):.3g}")
     pert = [r for r in st if r["study"].startswith("straight-perturbed")]
     for r in pert:
         n = r["s"].get("pz_crossings_total", r["s"].get("pz_crossings"))
@@ -196,7 +193,7 @@ def straight_tumbling(recs):
     if not pert:
         parts.append("p_z sign: not decided (no straight-perturbed run)")
     # compared across C: every start tumbling?, how many near tumbling (all / some / none)
-    near_class = None if not n_cb else "all" if near == n_cb else "some" if near else "none"
+    near_class = None if not cbs else "all" if near == len(cbs) else "some" if near else "none"
     return ("; ".join(parts), st,
             ("all tumbling" if len(tumbling) == len(st) else "not all tumbling", near_class))
 
