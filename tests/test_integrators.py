@@ -98,3 +98,65 @@ def test_dense_times_sparse_is_the_product():
     D = rng.normal(size=(30, 40))
     K = sp.random(40, 25, density=0.2, random_state=4, format="csr")
     np.testing.assert_allclose(dense_times_sparse(D, K), D @ K.toarray(), rtol=1e-14, atol=1e-14)
+
+
+def _stiff_linear(n=240, seed=3):
+    """du/dt = L u + c, L = (symmetric, eigenvalues −0.5 … −2e4) + skew part: non-normal and stable
+    (Re λ(L) < 0, since the skew part adds nothing to uᵀLu); a stiff membrane-like system."""
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    M = rng.normal(size=(n, n))
+    L = Q @ np.diag(-np.geomspace(0.5, 2e4, n)) @ Q.T + 0.5 * (M - M.T)
+    c = rng.normal(size=n)
+    return L, (lambda x: (L @ x.ravel() + c)[None]), rng.normal(size=(1, n))
+
+
+def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
+    """The single-precision LU alone solves (I − γhJ) k = b to ~1e-5 relative here; refined with
+    double-precision residuals the solve agrees with the double LU to ≤ 1e-11."""
+    import scipy.linalg as sla
+    L, g, x0 = _stiff_linear()
+    steppers = {p: RosenbrockW(g, lambda x: L, lu_precision=p) for p in ("double", "mixed")}
+    b = np.random.default_rng(0).normal(size=len(L))
+    sol = {}
+    for p, s in steppers.items():
+        s.start(0.0, x0)
+        lu = s._lu(0.2)
+        sol[p] = s._solve(lu, b)
+    ref = sol["double"]
+    unrefined = sla.lu_solve(steppers["mixed"]._lu(0.2), b.astype(np.float32)).astype(np.float64)
+    err = lambda v: np.abs(v - ref).max() / np.abs(ref).max()    # noqa: E731
+    print(f"single-precision LU: unrefined {err(unrefined):.1e}, refined {err(sol['mixed']):.1e}")
+    assert steppers["mixed"]._lu_factors[0].dtype == np.float32
+    assert err(unrefined) > 1e-8 and err(sol["mixed"]) < 1e-11
+
+
+def test_mixed_precision_lu_integrates_the_same_steps_to_round_off():
+    """Fixed steps of ROS34PW2 (stages, J terms, filtered error estimate) with the mixed-precision
+    solves give the double-precision states and error estimates to ≤ 1e-11 relative."""
+    L, g, x0 = _stiff_linear()
+    out = {}
+    for p in ("double", "mixed"):
+        s = RosenbrockW(g, lambda x: L, lu_precision=p)
+        s.start(0.0, x0)
+        errs = []
+        for h in (1e-3, 1e-3, 5e-3, 0.02, 0.02, 0.1):
+            x1, e = s._attempt(h)
+            s.x, s.u = x1, g(x1)
+            errs.append(e)
+        out[p] = (s.x, np.array(errs))
+    (xd, ed), (xm, em) = out["double"], out["mixed"]
+    assert np.abs(xm - xd).max() < 1e-11 * np.abs(xd).max()
+    np.testing.assert_allclose(em, ed, rtol=1e-9)
+
+
+def test_lu_precision_auto_is_mixed_from_level_4_and_bad_values_are_refused():
+    from bim_capsule.dynamics.rosenbrock import MIXED_LU_NODES, resolve_lu_precision
+    from bim_capsule.io.config import RunParams
+    assert resolve_lu_precision("auto", 2562) == "mixed" and resolve_lu_precision("auto", 642) == "double"
+    assert 642 < MIXED_LU_NODES <= 2562
+    assert resolve_lu_precision("double", 2562) == "double"
+    with pytest.raises(ValueError, match="run.lu_precision"):
+        RunParams(lu_precision="single")
+    with pytest.raises(ValueError, match="lu_precision"):
+        RosenbrockW(lambda x: x, lambda x: np.eye(1), lu_precision="half")

@@ -140,3 +140,15 @@ def test_near_plan_reuse_keeps_the_trajectory():
     assert reuse["attrs"]["stats_plans"] >= 2 and fresh["attrs"]["stats_plans"] == 0
     for k in ("p", "n"):
         assert np.abs(reuse[k] - fresh[k]).max() < 1e-6          # measured 1.2e-8
+
+
+def test_mixed_precision_lu_gives_the_double_precision_run():
+    """run.lu_precision = "mixed" (single-precision LU, one double-precision refinement per solve)
+    integrates the same W-method: the same steps and factorisations, p and n to round-off."""
+    cfg = small_config(scheme="implicit", t_end=1.0, output_every=0.05, snapshot_every=0.5)
+    double = simulate(cfg.with_run(lu_precision="double"))
+    mixed = simulate(cfg.with_run(lu_precision="mixed"))
+    for k in ("steps", "rejected", "factorizations"):
+        assert mixed["attrs"][f"stats_{k}"] == double["attrs"][f"stats_{k}"]
+    for k in ("p", "n"):
+        assert np.abs(mixed[k] - double[k]).max() < 1e-9          # measured 1.8e-14

@@ -18,6 +18,16 @@ much as a step).
 Cost per step: 4 velocity evaluations (the first is the previous step's last, reused) and 4 LU
 back-substitutions.
 
+Mixed-precision LU (``lu_precision = "mixed"``; "auto" picks it from MIXED_LU_NODES nodes on, i.e.
+level 4, where the dense LU is about half the run time): (I − γhJ) is factorised in single
+precision (half the time and memory of the double LU) and every solve is refined iteratively
+with the residual in double precision, b − (x − γh J x), until the correction is ≤ 1e-5 of the
+solution (on capsule Jacobians: once). The solves then agree with the double-precision ones to
+≲ 1e-10 relative (benchmarks/bench_lu.py; tests/test_integrators.py), so the integrator is
+the same W-method to round-off. Without the refinement the single-precision error (~2e-6
+relative at level 2, growing with the condition number of I − γhJ) would make the stages
+inconsistent with the J of their right-hand sides.
+
 Near-field plan (``near_plan``: an object with anchor(x) and distortion(x), the CapsuleModel): the
 single layer's near-field rules are built at an anchor x_P and reused; at the start of a step the
 plan is rebuilt at the current x when distortion(x) > plan_rebuild. x_P is part of the state, so a
@@ -26,7 +36,7 @@ resumed run uses the same plans.
 import numpy as np
 import scipy.linalg as sla
 
-from ..io.config import RunParams
+from ..io.config import LU_PRECISIONS, RunParams
 
 # ROS34PW2 coefficients (Rang & Angermann 2005), Hairer–Wanner form
 GAMMA = 4.3586652150845900e-01
@@ -41,6 +51,11 @@ G = np.array([[0.0, 0.0, 0.0, 0.0],
 B = np.array([2.4212380706095346e-01, -1.2232505839045147e+00, 1.5452602553351020e+00, 4.3586652150845900e-01])
 B_HAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.1793326075422950e-01])
 ORDER_EMBEDDED = 2
+#: "auto" precision of the LU: mixed from this many nodes on (level 4 icospheres: 2562)
+MIXED_LU_NODES = 2000
+#: mixed-precision solves: refine until the correction is ≤ REFINE_TOL of the solution (its error is
+#: then ≈ REFINE_TOL × ε_single κ(I − γhJ) or less), at most REFINE_MAX times
+REFINE_TOL, REFINE_MAX = 1e-5, 3
 
 
 class RosenbrockW:
@@ -52,13 +67,18 @@ class RosenbrockW:
     reject_on : exception types that velocity may raise at a trial stage whose geometry is outside
         the model's domain (e.g. membrane.DegenerateGeometry): the step is then rejected and
         retried with h/5, as for a non-finite error estimate
+    lu_precision : "double", or "mixed" (single-precision LU with one refinement step per solve,
+        see the module docstring)
     """
     name = "implicit"
 
     def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0),
-                 near_plan=None, plan_rebuild=0.1, reject_on=()):
+                 near_plan=None, plan_rebuild=0.1, reject_on=(), lu_precision="double"):
+        if lu_precision not in ("double", "mixed"):
+            raise ValueError(f"lu_precision must be 'double' or 'mixed', got {lu_precision!r}")
         self.velocity, self.jacobian = velocity, jacobian
+        self.mixed = lu_precision == "mixed"
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
         self.jac_every = int(jac_every)
@@ -125,12 +145,28 @@ class RosenbrockW:
     def _lu(self, h):
         if self._lu_h != h:
             n = self.J.shape[0]
-            W = -GAMMA * h * self.J
+            # W = I − γhJ, in single precision straight from J when mixed (no double temporary)
+            W = np.multiply(self.J, -GAMMA * h, dtype=np.float32 if self.mixed else np.float64)
             W[np.diag_indices(n)] += 1.0
             self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
             self._lu_h = h
             self.counters["factorizations"] += 1
         return self._lu_factors
+
+    def _solve(self, lu, b):
+        """(I − γ h J)⁻¹ b for the factors lu of the current h (body frame, b (3N,)). Mixed: the
+        single-precision solution refined in double precision until the correction is at most
+        REFINE_TOL of the solution (at most REFINE_MAX times; once on capsule Jacobians)."""
+        if not self.mixed:
+            return sla.lu_solve(lu, b, check_finite=False)
+        x = sla.lu_solve(lu, b.astype(np.float32), check_finite=False).astype(np.float64)
+        for _ in range(REFINE_MAX):
+            r = b - (x - GAMMA * self._lu_h * (self.J @ x))     # residual in double precision
+            dx = sla.lu_solve(lu, r.astype(np.float32), check_finite=False)
+            x += dx
+            if np.abs(dx).max() <= REFINE_TOL * np.abs(x).max():
+                break
+        return x
 
     def _attempt(self, h):
         shape = self.x.shape
@@ -151,12 +187,12 @@ class RosenbrockW:
                 except self.reject_on:          # the trial stage left the model's domain: reject
                     return self.x, np.inf
             rhs = fi + h * to_lab(self.J @ to_body(sum(G[i, j] * k[j] for j in range(i)))) if i else fi
-            k.append(to_lab(sla.lu_solve(lu, to_body(rhs), check_finite=False)))
+            k.append(to_lab(self._solve(lu, to_body(rhs))))
         y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
         err = h * sum((B[i] - B_HAT[i]) * k[i] for i in range(4))
         if self.filter_error:
             # damp the stiff components of the estimate, (I − γhJ)⁻¹ e (as RADAU5 does)
-            err = to_lab(sla.lu_solve(lu, to_body(err), check_finite=False))
+            err = to_lab(self._solve(lu, to_body(err)))
         scale = self.atol + self.rtol * np.maximum(np.abs(y0), np.abs(y1))
         e = float(np.sqrt(np.mean((err / scale) ** 2)))
         return y1.reshape(shape), e
@@ -214,7 +250,18 @@ def make_implicit_stepper(cfg, model):
                        rtol=cfg.run.rtol, atol=cfg.run.atol, dt0=min(1e-2, cfg.run.dt_max),
                        dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end,
                        near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild,
-                       reject_on=(DegenerateGeometry,))
+                       reject_on=(DegenerateGeometry,),
+                       lu_precision=resolve_lu_precision(cfg.run.lu_precision, n))
+
+
+def resolve_lu_precision(setting, n_nodes):
+    """The LU precision ("double" or "mixed") of run.lu_precision for a mesh of n_nodes nodes:
+    "auto" is mixed from MIXED_LU_NODES nodes on."""
+    if setting not in LU_PRECISIONS:
+        raise ValueError(f"run.lu_precision must be one of {LU_PRECISIONS}, got {setting!r}")
+    if setting == "auto":
+        return "mixed" if n_nodes >= MIXED_LU_NODES else "double"
+    return setting
 
 
 class _ModelPlan:

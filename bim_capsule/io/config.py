@@ -40,6 +40,10 @@ class Initial:
         _check_range("initial.beta", self.beta, -math.pi, math.pi)
 
 
+#: run.lu_precision: the implicit scheme's LU of I − γhJ (dynamics/rosenbrock.py)
+LU_PRECISIONS = ("auto", "double", "mixed")
+
+
 @dataclass(frozen=True)
 class RunParams:
     """Time integration and output (times in units of 1/γ̇).
@@ -66,6 +70,10 @@ class RunParams:
                        the velocity's rules, "cheap" with fewer far-field points
                        (single_layer.JACOBIAN_SCHEME; a W-method keeps its order with any
                        approximate Jacobian)
+    lu_precision     : implicit scheme: precision of the LU of I − γhJ: "double", "mixed" (single-
+                       precision LU, one refinement step in double per solve: the same solves to
+                       ~1e-12 relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
+                       default: mixed from 2000 nodes on, i.e. level 4; double below)
     Each study file pins the values its results were run with: at the study case (curved,
     K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit, as did rtol / 4 and a
     start 1° away (README, "Near-field plan").
@@ -83,6 +91,7 @@ class RunParams:
     volume_correction: bool = True
     near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
+    lu_precision: str = "auto"
 
     def __post_init__(self):
         scheme = SCHEME_ALIASES.get(self.scheme, self.scheme)
@@ -103,6 +112,9 @@ class RunParams:
         if self.jacobian_quadrature not in ("cheap", "full"):
             raise ValueError(f"run.jacobian_quadrature must be 'cheap' or 'full', "
                              f"got {self.jacobian_quadrature!r}")
+        if self.lu_precision not in LU_PRECISIONS:
+            raise ValueError(f"run.lu_precision must be one of {LU_PRECISIONS}, "
+                             f"got {self.lu_precision!r}")
 
 
 @dataclass(frozen=True)
@@ -144,7 +156,7 @@ SCHEMA = {
     "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM, "bending_tangential": bool,
                  "balance_bending": bool, "bending_scheme": str},
     "initial": {"alpha": _NUM, "beta": _NUM, "alpha_deg": _NUM, "beta_deg": _NUM},
-    "run": {k: (str if k in ("scheme", "jacobian_quadrature") else bool if k == "volume_correction"
+    "run": {k: (str if k in ("scheme", "jacobian_quadrature", "lu_precision") else bool if k == "volume_correction"
                 else _NUM)
             for k in RunParams.__dataclass_fields__},
 }
