@@ -17,6 +17,7 @@ The stiff runs are one measurement each (the machine may be busy: compare the ra
 side by side). BLAS runs on one thread, as in a run (threadpoolctl).
 """
 import argparse
+import os
 import time
 
 import numpy as np
@@ -75,7 +76,6 @@ def main(argv=None):
     ap.add_argument("--stiff-t", type=float, default=1.0, help="0: no stiff run")
     a = ap.parse_args(argv)
     from threadpoolctl import threadpool_limits
-    import os
     print(f"LU benchmark: headline capsule, W = I − γhJ at h = {a.h:g}; one BLAS thread; "
           "load average %.2f %.2f %.2f" % os.getloadavg(), flush=True)
     with threadpool_limits(limits=1, user_api="blas"):

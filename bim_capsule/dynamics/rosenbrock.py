@@ -36,7 +36,7 @@ resumed run uses the same plans.
 import numpy as np
 import scipy.linalg as sla
 
-from ..io.config import LU_PRECISIONS, RunParams
+from ..io.config import RunParams
 
 # ROS34PW2 coefficients (Rang & Angermann 2005), Hairer–Wanner form
 GAMMA = 4.3586652150845900e-01
@@ -67,8 +67,8 @@ class RosenbrockW:
     reject_on : exception types that velocity may raise at a trial stage whose geometry is outside
         the model's domain (e.g. membrane.DegenerateGeometry): the step is then rejected and
         retried with h/5, as for a non-finite error estimate
-    lu_precision : "double", or "mixed" (single-precision LU with one refinement step per solve,
-        see the module docstring)
+    lu_precision : "double", or "mixed" (single-precision LU, every solve refined in double
+        precision, see the module docstring)
     """
     name = "implicit"
 
@@ -256,9 +256,7 @@ def make_implicit_stepper(cfg, model):
 
 def resolve_lu_precision(setting, n_nodes):
     """The LU precision ("double" or "mixed") of run.lu_precision for a mesh of n_nodes nodes:
-    "auto" is mixed from MIXED_LU_NODES nodes on."""
-    if setting not in LU_PRECISIONS:
-        raise ValueError(f"run.lu_precision must be one of {LU_PRECISIONS}, got {setting!r}")
+    "auto" is mixed from MIXED_LU_NODES nodes on (RunParams has checked the setting)."""
     if setting == "auto":
         return "mixed" if n_nodes >= MIXED_LU_NODES else "double"
     return setting

@@ -71,8 +71,8 @@ class RunParams:
                        (single_layer.JACOBIAN_SCHEME; a W-method keeps its order with any
                        approximate Jacobian)
     lu_precision     : implicit scheme: precision of the LU of I − γhJ: "double", "mixed" (single-
-                       precision LU, one refinement step in double per solve: the same solves to
-                       ~1e-12 relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
+                       precision LU, every solve refined in double: the same solves to ≲ 1e-10
+                       relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
                        default: mixed from 2000 nodes on, i.e. level 4; double below)
     Each study file pins the values its results were run with: at the study case (curved,
     K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit, as did rtol / 4 and a
