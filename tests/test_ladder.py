@@ -1,9 +1,14 @@
 """Mesh convergence of study answers (comparisons/study/ladder.py, issue 19) on sequences with
 known limits and orders."""
+import os
 from types import SimpleNamespace
 
+import h5py
+import numpy as np
 import pytest
 
+from comparisons.study.early import (EARLY_FILE, early_lines, early_table, extract_early, read_early,
+                                     refresh_early)
 from comparisons.study.ladder import ladder_groups, ladder_lines, sequence, value
 
 
@@ -50,3 +55,140 @@ def test_groups_and_folded_values():
     assert "| C_eff | 2 ± 0.1 | 2.5 ± 0.2 (folded) | +2.2 |" in text
     assert "L2 off by" in text and "-5.0σ" in text            # (2.0 − 2.5)/0.1 against the finest
     assert ladder_lines(rows[2:]) == ["No group of cases analysed at two or more levels yet.", ""]
+
+
+# ---- short-time convergence of the trajectories (comparisons/study/early.py) ----
+
+
+def _series(level, p_order, t_end=40.0, dt=0.25, a=0.3):
+    """Samples of q_L(t) = q_∞(t) + a 2^(−p L) w(t): every quantity converging at order p."""
+    t = np.arange(0.0, t_end + 1e-9, dt)
+    q_inf = np.stack([np.cos(t), np.sin(t), 0.1 * t], axis=1)
+    w = np.stack([np.sin(0.3 * t), np.ones_like(t), t / 40.0], axis=1)
+    q = q_inf + a * 2.0 ** (-p_order * level) * w
+    return {"t": t, "p": q, "n": 2 * q, "com": q, "t_last": t_end}
+
+
+@pytest.mark.parametrize("p", [1.0, 2.0])
+def test_early_table_recovers_the_order_and_the_distance_to_the_limit(p):
+    series = [(lv, _series(lv, p)) for lv in (2, 3, 4)]
+    rows = early_table(series, [10.0, 40.0])
+    assert [(r["key"], r["T"]) for r in rows][:2] == [("p", 10.0), ("p", 40.0)] and len(rows) == 6
+    t = series[0][1]["t"]
+    for r in rows:
+        wmax = np.linalg.norm(np.stack([np.sin(0.3 * t), np.ones_like(t), t / 40.0], 1)[t <= r["T"] + 1e-9],
+                              axis=1).max() * (2 if r["key"] == "n" else 1)
+        e = [0.3 * wmax * (2.0 ** (-p * L) - 2.0 ** (-p * (L + 1))) for L in (2, 3)]
+        assert r["diffs"] == pytest.approx(e, rel=1e-12)
+        assert r["order"] == pytest.approx(p, rel=1e-12)
+        assert r["err_finest"] == pytest.approx(0.3 * wmax * 2.0 ** (-4 * p), rel=1e-12)
+        assert r["err_coarsest"] == pytest.approx(0.3 * wmax * 2.0 ** (-2 * p), rel=1e-12)
+
+
+def test_early_table_without_a_shrinking_difference_or_a_long_enough_run_gives_no_order():
+    # diverging levels (the difference grows): no order, no estimate
+    rows = early_table([(lv, _series(lv, -1.0)) for lv in (2, 3, 4)], [10.0])
+    assert all(r["order"] is None and r["err_finest"] is None for r in rows)
+    # a slow apparent order (0.25 < P_MIN): the order, but no error estimate that would blow up
+    rows = early_table([(lv, _series(lv, 0.25)) for lv in (2, 3, 4)], [10.0])
+    assert rows[0]["order"] == pytest.approx(0.25) and rows[0]["err_finest"] is None
+    # the finest run stopped at γ̇t 20: T = 30 has no L3→L4 difference, T = 10 does
+    short = _series(4, 1.0, t_end=20.0)
+    rows = early_table([(2, _series(2, 1.0)), (3, _series(3, 1.0)), (4, short)], [10.0, 30.0])
+    by_T = {r["T"]: r for r in rows if r["key"] == "p"}
+    assert by_T[10.0]["order"] == pytest.approx(1.0) and by_T[30.0]["diffs"][1] is None
+    assert by_T[30.0]["diffs"][0] is not None and by_T[30.0]["order"] is None
+    # samples at other times than the coarser run's are not compared (no interpolation)
+    off = dict(_series(3, 1.0), t=_series(3, 1.0)["t"] + 0.1)
+    assert early_table([(2, _series(2, 1.0)), (3, off)], [10.0])[0]["diffs"] == [None]
+
+
+def _trajectory(path, t_end, dt=0.05, status="running", phase=0.0):
+    t = np.round(np.arange(0.0, t_end + 1e-9, dt), 10)
+    q = np.stack([np.cos(t + phase), np.sin(t + phase), 0 * t], axis=1)
+    with h5py.File(path, "w") as f:
+        f["t"], f["p"], f["n"], f["com"] = t, q, -q, 0.01 * q
+        f.attrs["git_revision"], f.attrs["config"], f.attrs["status"] = "abc", "[run]", status
+    return t
+
+
+def test_early_samples_are_taken_thinned_and_refreshed_only_when_the_run_has_gone_further(tmp_path):
+    run, out = tmp_path / "run", tmp_path / "out"
+    run.mkdir()
+    t = _trajectory(run / "trajectory.h5", 8.0)
+    d = extract_early(str(run / "trajectory.h5"), 5.0)
+    assert d["t"] == pytest.approx(np.arange(0.0, 5.0 + 1e-9, 0.25)) and d["t_last"] == pytest.approx(8.0)
+    assert d["p"][4] == pytest.approx([np.cos(1.0), np.sin(1.0), 0.0]) and "git abc" in d["source"]
+    with pytest.raises(ValueError, match="t_max must be > 0"):
+        extract_early(str(run / "trajectory.h5"), 0.0)
+    # written once; not again while the run has not gone further (up to t_max)
+    assert refresh_early(str(run), str(out), 20.0) is True
+    first = read_early(str(out))
+    assert first["t"][-1] == pytest.approx(8.0) and first["n"] == pytest.approx(-first["p"])
+    mtime = os.stat(out / EARLY_FILE).st_mtime_ns
+    assert refresh_early(str(run), str(out), 20.0) is False and os.stat(out / EARLY_FILE).st_mtime_ns == mtime
+    # the run went on: taken again; a run past t_max changes nothing more
+    _trajectory(run / "trajectory.h5", 30.0)
+    assert refresh_early(str(run), str(out), 20.0) is True and read_early(str(out))["t"][-1] == pytest.approx(20.0)
+    _trajectory(run / "trajectory.h5", 40.0)
+    assert refresh_early(str(run), str(out), 20.0) is False
+    # the trajectory gone (results committed from another machine): the early samples stay
+    os.remove(run / "trajectory.h5")
+    assert refresh_early(str(run), str(out), 20.0) is False and read_early(str(out)) is not None
+    assert read_early(str(tmp_path / "nothing")) is None
+    assert not [f for f in os.listdir(out) if f != EARLY_FILE]          # no temporary left
+
+
+def test_early_lines_give_one_table_per_group_with_order_and_missing_levels():
+    mk = lambda lv, C, s: (SimpleNamespace(name=f"C{C}-L{lv}", overrides={"membrane.C": C, "capsule.level": lv}), s, None)
+    rows = [mk(lv, 1.0, _series(lv, 1.0)) for lv in (2, 3, 4)] + [mk(2, 50.0, _series(2, 1.0)),
+                                                                  mk(3, 50.0, None)]
+    # level 2 run again at a tighter tolerance: the floor, its distance from the level-2 run
+    tight = dict(_series(2, 1.0), p=_series(2, 1.0)["p"] + [0.0, 3e-4, 0.0])
+    rows[0] = rows[0][:2] + (tight,)
+    text = "\n".join(early_lines(rows, [10.0]))
+    assert "**C = 1.0** (L2 C1.0-L2 to γ̇t 40, L3 C1.0-L3 to γ̇t 40, L4 C1.0-L4 to γ̇t 40)" in text
+    assert "| quantity | T | e L2→L3 | e L3→L4 | p | E finest | E coarsest | floor |" in text
+    assert "| p (end-to-end) | 10 |" in text and "| 1.00 |" in text and "| 0.0003 (L2) |" in text
+    assert "| n (body normal) | 10 |" in text and text.count("| 0 (L2) |") == 2     # n, com: same run
+    assert "C = 50.0" not in text                    # one level with samples: no group
+    assert early_lines(rows[3:], [10.0]) == ["No group of cases with early trajectories at two or more levels yet.", ""]
+
+
+LADDER = """
+[study]
+name = "tinyladder"
+title = "Tiny ladder"
+description = "Two levels."
+reproduces = "nothing (a test)"
+[base.capsule]
+shape = "prolate"
+r_p = 2.0
+level = 1
+[base.run]
+t_end = 5.0
+[report]
+ladder = "capsule.level"
+early = [1.0, 3.0]
+[[grids]]
+name = "L{capsule.level}"
+axes = { "capsule.level" = [1, 2] }
+"""
+
+
+def test_a_ladder_report_takes_the_early_samples_of_a_run_in_progress(tmp_path):
+    from comparisons.study.report import write_study_outputs
+    from comparisons.study.spec import load_study
+    (tmp_path / "tinyladder.toml").write_text(LADDER)
+    study = load_study(str(tmp_path / "tinyladder.toml"))
+    runs, res = tmp_path / "runs", tmp_path / "results"
+    for name, t_end, phase in (("L1", 5.0, 0.0), ("L2", 2.0, 1e-3)):      # L2 still running at γ̇t 2
+        (runs / "tinyladder" / name).mkdir(parents=True)
+        _trajectory(runs / "tinyladder" / name / "trajectory.h5", t_end, phase=phase)
+    report = open(write_study_outputs(study, str(res), runs_dir=str(runs))).read()
+    assert read_early(str(res / "tinyladder" / "L2"))["t"][-1] == pytest.approx(2.0)
+    section = report.split("## Short-time mesh convergence")[1].split("##")[0]
+    assert "(L1 L1 to γ̇t 3, L2 L2 to γ̇t 2)" in section          # samples kept up to max(T) = 3
+    assert "| p (end-to-end) | 1 | 0.001 | – | – | – | – |" in section    # |Δp| = phase for unit circles
+    assert "| p (end-to-end) | 3 | – | – | – | – | – |" in section       # L2 has not reached γ̇t 3
+    assert (res / "tinyladder" / "figures" / "early.png").is_file() and "figures/early.png" in report

@@ -120,10 +120,41 @@ def plot_overview(case_dirs, stem, max_points=5000):
     return save_figure(fig, stem)
 
 
-def study_figures(study, rows, results_dir, runs_dir):
-    """The study-level figures into results_dir/NAME/figures/; returns {name: [png, pdf]}."""
+def plot_early(groups, stem):
+    """|p_(L+1)(t) − p_L(t)| and |n_(L+1)(t) − n_L(t)| against γ̇t for each pair of successive levels,
+    one column per group of cases (log scale; PNG + PDF). groups: {label: [(level, case, early)]}."""
+    from matplotlib.figure import Figure
+    from ..plots.save import save_figure
+    from .early import pair_distance
+    fig = Figure(figsize=(3.2 * len(groups) + 1, 5.5))
+    for j, (label, g) in enumerate(groups.items()):
+        for i, (key, name) in enumerate((("p", "|Δp|"), ("n", "|Δn|"))):
+            ax = fig.add_subplot(2, len(groups), i * len(groups) + j + 1)
+            for (la, _, a), (lb, _, b) in zip(g[:-1], g[1:]):
+                t, d = pair_distance(a, b, key)
+                ax.semilogy(t, d, lw=0.8, label=f"L{la}→L{lb}")
+            ax.grid(alpha=0.3, which="both")
+            ax.set_xlabel("γ̇t")
+            if j == 0:
+                ax.set_ylabel(f"{name} between successive levels")
+            ax.set_ylim(1e-5, 2.0)
+            if i == 0:
+                ax.set_title(label.replace(", ", "\n"), fontsize=8)
+                ax.legend(fontsize=7)
+    fig.suptitle("Short-time mesh convergence: distance between the trajectories of successive levels")
+    return save_figure(fig, stem)
+
+
+def study_figures(study, rows, results_dir, runs_dir, early=None):
+    """The study-level figures into results_dir/NAME/figures/; returns {name: [png, pdf]}.
+    early: the rows of report.early_rows, for the short-time convergence figure ([report].early)."""
     folder = os.path.join(results_dir, study.name, "figures")
     out = {}
+    if early and study.report.ladder:
+        from .ladder import ladder_groups
+        groups = ladder_groups(early, study.report.ladder)
+        if groups:
+            out["early"] = plot_early(groups, os.path.join(folder, "early"))
     analysed = [r for r in rows if r[1]]
     if not analysed:
         return out

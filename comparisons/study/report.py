@@ -5,6 +5,7 @@ import os
 
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
+from .early import FLOOR_FILE, early_lines, read_early, refresh_early
 from .ladder import ladder_lines
 from .plots import study_figures
 from .state import case_wall_s, now_utc, read_json
@@ -41,8 +42,17 @@ def map_lines(study, rows):
     return L
 
 
-def render_study_report(study, rows, figures, command, wall_s=None, generated=None):
-    """report.md of a study (markdown text); numbers from the analysis files, paths relative."""
+def early_rows(study, results_dir):
+    """Per case of the study: (Case, early samples or None, the same at a tighter rtol or None) from
+    results_dir/NAME/CASE/early.h5 and early-tight.h5 (comparisons/study/early.py)."""
+    base = os.path.join(results_dir, study.name)
+    return [(c, read_early(os.path.join(base, c.name)), read_early(os.path.join(base, c.name), FLOOR_FILE))
+            for c in study.cases]
+
+
+def render_study_report(study, rows, figures, command, wall_s=None, generated=None, early=None):
+    """report.md of a study (markdown text); numbers from the analysis files (and, for the
+    short-time convergence, the rows `early` of early_rows), paths relative."""
     L = [f"# {study.title}", "", f"Study `{study.name}` ({os.path.basename(study.path)}). {study.description}", ""]
     if study.reproduces:
         L += [f"Reproduces: {study.reproduces}.", ""]
@@ -65,6 +75,9 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
               sensitivity_table(rows, study.report.reference), ""]
     if study.report.ladder:
         L += ["## Mesh convergence", ""] + ladder_lines(rows, study.report.ladder)
+    if study.report.ladder and study.report.early:
+        L += ["## Short-time mesh convergence", ""] + early_lines(
+            early or [(c, None, None) for c, _, _ in rows], study.report.early, study.report.ladder)
     ct = convergence_table(rows)
     if ct:
         L += ["## Convergence of C_eff", "",
@@ -103,7 +116,13 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
     base = os.path.join(results_dir, study.name)
     os.makedirs(base, exist_ok=True)
     rows = study_rows(study, results_dir)
-    figs = study_figures(study, rows, results_dir, runs_dir) if figures else {}
+    early = None
+    if study.report.ladder and study.report.early:
+        for c in study.cases:               # a run in progress counts too: its last checkpoint
+            refresh_early(os.path.join(runs_dir, study.name, c.name), os.path.join(base, c.name),
+                          study.report.early[-1])
+        early = early_rows(study, results_dir)
+    figs = study_figures(study, rows, results_dir, runs_dir, early) if figures else {}
     command = command or study_command(study, sets)
     old = read_json(os.path.join(base, "study.json")) or {}
     by_case = {r["case"]: r for r in records}
@@ -124,7 +143,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
     write_json_atomic(os.path.join(base, "study.json"), doc)
-    text = render_study_report(study, rows, doc["figures"], command, wall_s)
+    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early)
     path = os.path.join(base, "report.md")
     write_text_atomic(path, text)
     return path

@@ -129,12 +129,16 @@ class ReportSpec:
     overview  : draw θ(t), y_cm(t), z_cm(t) of all cases together (default: when 2 … 8 cases)
     ladder    : a "table.key" refinement axis (e.g. "capsule.level"): the report adds the mesh
                 convergence of each group of cases that differ only in it (ladder.py)
+    early     : with ladder, times T (γ̇t, increasing): the report adds the short-time convergence
+                of each group's trajectories over γ̇t ∈ [0, T] (early.py; each case keeps its first
+                max(T) γ̇t in CASE/early.h5)
     """
     figures: tuple = ("sphere", "theta_phi")
     map: tuple = None
     reference: str = None
     overview: bool = None
     ladder: str = None
+    early: tuple = ()
 
     def __post_init__(self):
         bad = [f for f in self.figures if f not in CASE_FIGURES]
@@ -151,6 +155,13 @@ class ReportSpec:
             if not isinstance(self.ladder, str):
                 raise StudyError(f"[report].ladder must be one \"table.key\" axis, got {self.ladder!r}")
             _split_key(self.ladder, "[report].ladder")
+        early = tuple(self.early or ())
+        if early and self.ladder is None:
+            raise StudyError("[report].early needs [report].ladder (the refinement axis to compare along)")
+        if not all(isinstance(T, (int, float)) and not isinstance(T, bool) and T > 0 for T in early) \
+                or any(b <= a for a, b in zip(early, early[1:])):
+            raise StudyError(f"[report].early must be increasing times > 0 (γ̇t), got {self.early!r}")
+        object.__setattr__(self, "early", tuple(float(T) for T in early))
 
 
 @dataclass(frozen=True)
