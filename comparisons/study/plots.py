@@ -141,7 +141,7 @@ def plot_early(groups, stem):
             if i == 0:
                 ax.set_title(label.replace(", ", "\n"), fontsize=8)
                 ax.legend(fontsize=7)
-    fig.suptitle("Short-time mesh convergence: distance between the trajectories of successive levels")
+    fig.suptitle("Short-time mesh convergence: distance between the trajectories of successive levels", y=1.04)
     return save_figure(fig, stem)
 
 
