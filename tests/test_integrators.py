@@ -163,3 +163,32 @@ def test_lu_precision_auto_is_mixed_from_level_4_and_bad_values_are_refused():
         RunParams(lu_precision="single")
     with pytest.raises(ValueError, match="lu_precision"):
         RosenbrockW(lambda x: x, lambda x: np.eye(1), lu_precision="half")
+
+
+def test_states_dense_output_does_not_overshoot_a_damped_stiff_mode():
+    """x' = −λ(x − g(t)) with λh ≫ 1: accepted states near the slow solution g, but velocities
+    −λ(x − g) of size λ·δ. The Hermite cubic through them overshoots by ~ h·λ·δ; the quadratic
+    through the last three states stays within the states' own offset δ (dense_output.py)."""
+    from bim_capsule.dynamics.dense_output import interpolate, quadratic, resolve_dense_output
+    lam, h, delta = 1e4, 0.05, 1e-4
+    g = lambda t: np.array([np.sin(t), np.cos(2 * t)])
+    ts = [0.0, h, 2 * h]
+    xs = [g(t) + delta * np.array([1.0, -1.0]) * (-1) ** i for i, t in enumerate(ts)]
+    us = [-lam * (x - g(t)) for x, t in zip(xs, ts)]
+    interval = (ts[1], xs[1], us[1], ts[2], xs[2], us[2])
+    for t in np.linspace(ts[1], ts[2], 7)[1:-1]:
+        herm = interpolate("hermite", (ts[0], xs[0]), interval, t)
+        quad = interpolate("states", (ts[0], xs[0]), interval, t)
+        assert np.abs(herm - g(t)).max() > 20 * delta                # measured 62 … 148 δ
+        assert np.abs(quad - g(t)).max() < 2.5 * delta               # measured 0.19 … 0.98 δ
+        # without an earlier state (a run's first step) it is the Hermite cubic
+        assert np.array_equal(interpolate("states", None, interval, t), herm)
+    # exact for a quadratic, at the three nodes and between them
+    q = lambda t: 1.0 - 2.0 * t + 3.0 * t * t
+    for t in (0.1, 0.25, 0.3, 0.4):
+        assert quadratic(0.1, q(0.1), 0.3, q(0.3), 0.4, q(0.4), t) == pytest.approx(q(t), rel=1e-12)
+    assert resolve_dense_output("auto", 2562) == "states" and resolve_dense_output("auto", 642) == "hermite"
+    assert resolve_dense_output("hermite", 2562) == "hermite"
+    from bim_capsule.io.config import parse_config
+    with pytest.raises(ValueError, match=r"run.dense_output must be one of \('auto', 'hermite', 'states'\)"):
+        parse_config({"capsule": {"level": 1}, "run": {"dense_output": "linear"}})

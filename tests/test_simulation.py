@@ -57,9 +57,9 @@ def test_outputs_on_grid_and_initial_orientation(tmp_path):
     assert disk["snapshots_x"].shape == (3, 42, 3) and disk["faces"].shape == (80, 3)
 
 
-@pytest.mark.parametrize("scheme", ["ab2", "implicit"])
-def test_killed_run_resumes_to_the_same_trajectory(tmp_path, scheme):
-    cfg = small_config(checkpoint_every=1e-9, scheme=scheme)   # checkpoint after every step
+@pytest.mark.parametrize("scheme,dense", [("ab2", "hermite"), ("implicit", "hermite"), ("implicit", "states")])
+def test_killed_run_resumes_to_the_same_trajectory(tmp_path, scheme, dense):
+    cfg = small_config(checkpoint_every=1e-9, scheme=scheme, dense_output=dense)   # checkpoint every step
     KilledModel.calls_left = 10 ** 9
     full = simulate(cfg, model=KilledModel.from_config(cfg))
     calls = 10 ** 9 - KilledModel.calls_left
@@ -73,12 +73,27 @@ def test_killed_run_resumes_to_the_same_trajectory(tmp_path, scheme):
     _assert_same(resumed, full)
 
 
-def test_longer_t_end_continues_exactly(tmp_path):
-    cfg = small_config()
+@pytest.mark.parametrize("dense", ["hermite", "states"])
+def test_longer_t_end_continues_exactly(tmp_path, dense):
+    cfg = small_config(dense_output=dense)
     full = simulate(cfg)
     simulate(cfg.with_run(t_end=0.0225), out_dir=tmp_path)
     resumed = simulate(cfg, out_dir=tmp_path, resume=True)
     _assert_same(resumed, full)
+
+
+def test_states_dense_output_samples_the_same_run_and_keeps_the_step_states():
+    """run.dense_output = "states" changes only the samples between steps: the same steps, the
+    states at the step ends, and samples within the interpolation error of the Hermite ones."""
+    cfg = small_config(scheme="implicit", t_end=1.0, output_every=0.05, snapshot_every=0.5)
+    herm = simulate(cfg.with_run(dense_output="hermite"))
+    quad = simulate(cfg.with_run(dense_output="states"))
+    assert quad["attrs"]["stats_steps"] == herm["attrs"]["stats_steps"] > 10
+    for k in ("p", "n", "com"):
+        d = np.abs(quad[k] - herm[k]).max()
+        assert 0 < d < 2e-5, (k, d)            # 3rd- against 4th-order interpolation: p, n 2.1e-6
+    # γ̇t 1 is the end of the last step: the state itself in both
+    np.testing.assert_allclose(quad["snapshots_x"][-1], herm["snapshots_x"][-1], rtol=0, atol=0)
 
 
 def test_resume_rejects_a_different_configuration(tmp_path):

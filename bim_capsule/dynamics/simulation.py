@@ -2,8 +2,10 @@
 
     simulate(cfg, out_dir)  →  dict of arrays (the layout of io/trajectory.py)
 
-Observables are recorded every `run.output_every` (interpolated to the exact output times with a
-cubic Hermite polynomial inside each step), node positions every `run.snapshot_every`. With an
+Observables are recorded every `run.output_every` (interpolated to the exact output times inside
+each step by run.dense_output: the cubic Hermite polynomial, or from level 4 on the quadratic
+through the last three states; dynamics/dense_output.py), node positions every
+`run.snapshot_every`. With an
 out_dir the whole file DIR/trajectory.h5 is rewritten atomically every `run.checkpoint_every`
 wall-clock seconds, with the integrator state, so `resume=True` continues a killed run exactly.
 The folder is held with its writer lock (io/lock.py) for the whole run; SIGINT and SIGTERM end
@@ -27,7 +29,8 @@ from ..io.config import RunConfig, config_difference, dumps_config, loads_config
 from ..io.lock import folder_lock
 from ..io.trajectory import SERIES, read_trajectory, remove_temporaries, write_trajectory
 from ..membrane import DegenerateGeometry
-from .ab2 import AB2, ab2_step_size, hermite
+from .ab2 import AB2, ab2_step_size
+from .dense_output import interpolate, resolve_dense_output
 from .interrupt import RunInterrupted, deferred_signals
 from .model import CapsuleModel
 
@@ -92,8 +95,9 @@ def instability(x, faces, volume0, max_change):
 class _Recorder:
     """Output buffers on the fixed grids t_k = k·output_every and s_j = j·snapshot_every."""
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, n_nodes):
         self.cfg = cfg
+        self.dense = resolve_dense_output(cfg.run.dense_output, n_nodes)
         self.series = {k: [] for k in SERIES}
         self.snap_t, self.snap_x = [], []
 
@@ -101,7 +105,9 @@ class _Recorder:
         r = self.cfg.run
         return len(self.series["t"]) * r.output_every, len(self.snap_t) * r.snapshot_every
 
-    def record_interval(self, interval, model, edge_list, t_end):
+    def record_interval(self, interval, model, edge_list, t_end, prev=None):
+        """Record the samples inside interval (t0, x0, u0, t1, x1, u1); prev = (t, x) of the
+        accepted state before x0 (for the "states" dense output), or None."""
         t0, x0, u0, t1, x1, u1 = interval
         eps = 1e-9 * max(1.0, abs(t1))
         for kind in ("out", "snap"):
@@ -109,7 +115,7 @@ class _Recorder:
                 t_out = self.next_times()[0 if kind == "out" else 1]
                 if t_out > min(t1, t_end) + eps or t_out < t0 - eps:
                     break
-                x = x1 if abs(t_out - t1) <= eps else hermite(t0, x0, u0, t1, x1, u1, t_out)
+                x = x1 if abs(t_out - t1) <= eps else interpolate(self.dense, prev, interval, t_out)
                 if kind == "out":
                     self.series["t"].append(t_out)
                     for k, v in measure(x, model, edge_list).items():
@@ -230,7 +236,7 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
     x_init = place(model.rest.x, model.rest.tips, model.rest.marker, cfg.initial.alpha, cfg.initial.beta)
     volume0 = enclosed_volume(x_init, faces)
     stepper = make_stepper(cfg, model, x_init)
-    rec = _Recorder(cfg)
+    rec = _Recorder(cfg, n_nodes)
     path = os.path.join(out_dir, "trajectory.h5") if out_dir else None
     attrs = {"config": dumps_config(cfg), "version": __version__, "git_revision": git_revision(),
              "status": "running", "message": ""}
@@ -240,11 +246,14 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
         rec.load(stored)
         # outputs of the last step that lay beyond the old t_end (when t_end grew)
         last = tuple(ck[f"last_{k}"] for k in ("t0", "x0", "u0", "t1", "x1", "u1"))
-        rec.record_interval(last, model, edge_list, cfg.run.t_end)
+        # the state before it (a checkpoint of an older version has none: hermite for this step)
+        prev = (ck["last_tm"], ck["last_xm"]) if "last_tm" in ck else None
+        rec.record_interval(last, model, edge_list, cfg.run.t_end, prev)
         last_interval = last
     else:
         stepper.start(0.0, x_init)
         last_interval = (0.0, x_init, stepper.u, 0.0, x_init, stepper.u)
+        prev = None
         rec.record_interval(last_interval, model, edge_list, cfg.run.t_end)
     t_start = stepper.t
     if signalled.signum is not None:        # before the first step: there is nothing new to save
@@ -257,6 +266,8 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
         a.update({f"stats_{k}": v for k, v in stepper.stats().items()})
         ckpt = stepper.state()
         ckpt.update({f"last_{k}": v for k, v in zip(("t0", "x0", "u0", "t1", "x1", "u1"), last_interval)})
+        if prev is not None:
+            ckpt.update(last_tm=prev[0], last_xm=prev[1])
         if path:
             write_trajectory(path, series, snaps,
                              {"faces": faces, "x_rest": model.rest.x, "tips": np.array(model.rest.tips),
@@ -283,11 +294,13 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
     with threadpool_limits(limits=1, user_api="blas"):
         try:
             while stepper.t < t_end - 1e-12 * max(1.0, t_end):
+                # the accepted state before this step: the start of the last one (none at t = 0)
+                prev = last_interval[:2] if last_interval[0] < last_interval[3] else None
                 interval = last_interval = stepper.step()
                 x1 = interval[4]
                 problem = None if np.isfinite(x1).all() else "node positions became NaN/inf"
                 if problem is None:
-                    rec.record_interval(interval, model, edge_list, t_end)
+                    rec.record_interval(interval, model, edge_list, t_end, prev)
                     if len(rec.series["t"]) and rec.series["t"][-1] > interval[0]:  # checked at outputs
                         problem = instability(x1, faces, volume0, cfg.run.max_volume_change)
                 if problem:

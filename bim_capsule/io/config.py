@@ -42,6 +42,8 @@ class Initial:
 
 #: run.lu_precision: the implicit scheme's LU of I − γhJ (dynamics/rosenbrock.py)
 LU_PRECISIONS = ("auto", "double", "mixed")
+#: run.dense_output: how the samples inside a step are interpolated (dynamics/dense_output.py)
+DENSE_OUTPUTS = ("auto", "hermite", "states")
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,10 @@ class RunParams:
                        precision LU, every solve refined in double: the same solves to ≲ 1e-10
                        relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
                        default: mixed from 2000 nodes on, i.e. level 4; double below)
+    dense_output     : the samples inside a step: "hermite" (cubic from the end states and
+                       velocities), "states" (quadratic through the last three states: no
+                       velocity, so no overshoot from the stiff modes) or "auto" (the default:
+                       states from 2000 nodes on, i.e. level 4; dynamics/dense_output.py)
     Each study file pins the values its results were run with: at the study case (curved,
     K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit, as did rtol / 4 and a
     start 1° away (README, "Near-field plan").
@@ -92,6 +98,7 @@ class RunParams:
     near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
     lu_precision: str = "auto"
+    dense_output: str = "auto"
 
     def __post_init__(self):
         scheme = SCHEME_ALIASES.get(self.scheme, self.scheme)
@@ -115,6 +122,9 @@ class RunParams:
         if self.lu_precision not in LU_PRECISIONS:
             raise ValueError(f"run.lu_precision must be one of {LU_PRECISIONS}, "
                              f"got {self.lu_precision!r}")
+        if self.dense_output not in DENSE_OUTPUTS:
+            raise ValueError(f"run.dense_output must be one of {DENSE_OUTPUTS}, "
+                             f"got {self.dense_output!r}")
 
 
 @dataclass(frozen=True)
@@ -156,7 +166,7 @@ SCHEMA = {
     "membrane": {"law": str, "Ca": _NUM, "C": _NUM, "kappa_b": _NUM, "bending_tangential": bool,
                  "balance_bending": bool, "bending_scheme": str},
     "initial": {"alpha": _NUM, "beta": _NUM, "alpha_deg": _NUM, "beta_deg": _NUM},
-    "run": {k: (str if k in ("scheme", "jacobian_quadrature", "lu_precision") else bool if k == "volume_correction"
+    "run": {k: (str if k in ("scheme", "jacobian_quadrature", "lu_precision", "dense_output") else bool if k == "volume_correction"
                 else _NUM)
             for k in RunParams.__dataclass_fields__},
 }
