@@ -173,8 +173,9 @@ def early_lines(rows, times, axis="capsule.level"):
          f"|q_(L+1)(t) − q_L(t)| between successive levels up to T (p, n unit vectors; the centre of mass "
          f"in c), sampled every {EVERY:g} γ̇t; p = log₂(e₂/e₃) the observed order and E the estimated "
          f"distance of the finest and of the coarsest level from the limit (geometric sequence), given "
-         f"when the last difference shrinks (E only for p ≥ {P_MIN:g}). No statistical error: each entry is one deterministic pair of "
-         f"runs, meaningful above the runs' time-integration error: \"floor\" is the distance of a level's "
+         f"when the last difference shrinks (E only for p ≥ {P_MIN:g}). No statistical error: each entry "
+         f"is one deterministic pair of runs, meaningful above the runs' time-integration error: "
+         f"\"floor\" is the distance of a level's "
          f"run from the same case at a tighter rtol (CASE/{FLOOR_FILE}, where there is one; the level "
          f"named). A level whose run has not reached T gives –. Each case's samples are in "
          f"CASE/{EARLY_FILE}.", ""]
