@@ -202,8 +202,11 @@ def test_findings_figures_have_one_column_per_C(tmp_path):
     assert all(os.path.getsize(p) > 10_000 for p in paths)
 
 
-@pytest.mark.parametrize("c3, se, verdict", [(2.9, 0.1, "not converged"), (2.5, 0.3, "converged")])
-def test_the_mesh_row_compares_levels_of_one_case_within_their_errors(c3, se, verdict):
+@pytest.mark.parametrize("c3, se, verdict, five", [
+    (2.9, 0.1, "not converged", "not shown (change + 2σ = 27 % of level 3's)"),
+    (2.5, 0.3, "converged", "not shown (change + 2σ = 38 % of level 3's)"),   # agrees, but ±34 %
+    (2.41, 0.01, "converged", "shown")])                                       # 0.4 % + 2σ = 1.6 %
+def test_the_mesh_row_compares_levels_of_one_case_within_their_errors(c3, se, verdict, five):
     from comparisons.study.findings import mesh_convergence
     recs = case_records(entries(
         ("sens", "baseline", analysis(C_eff=2.4, C_eff_se=se), None),
@@ -211,7 +214,7 @@ def test_the_mesh_row_compares_levels_of_one_case_within_their_errors(c3, se, ve
         ("sens", "C50", analysis(C=50.0, C_eff=0.97, C_eff_se=0.01), None)))   # not a mesh pair
     text, used, v = mesh_convergence(recs)
     assert v == (("sens", 0.36, 3, verdict),) and len(used) == 2
-    assert f"{100 * (c3 - 2.4) / 2.4:+.0f} %" in text
+    assert f"{100 * (c3 - 2.4) / 2.4:+.0f} %" in text and f"; within 5%: {five})" in text
     # a plane-crossing pair compares the folded values, and says so
     recs = case_records(entries(
         ("sens", "baseline", analysis(cls="plane-crossing", C_eff_folded=2.4, C_eff_folded_se=0.5), None),

@@ -192,3 +192,63 @@ def test_a_ladder_report_takes_the_early_samples_of_a_run_in_progress(tmp_path):
     assert "| p (end-to-end) | 1 | 0.001 | – | – | – | – |" in section    # |Δp| = phase for unit circles
     assert "| p (end-to-end) | 3 | – | – | – | – | – |" in section       # L2 has not reached γ̇t 3
     assert (res / "tinyladder" / "figures" / "early.png").is_file() and "figures/early.png" in report
+    # the unfinished level is "partial" with how far it got, in the summary and in study.json
+    assert "| partial: γ̇t 2 of " in report.split("## Summary")[1].split("##")[0]
+    import json
+    doc = json.load(open(res / "tinyladder" / "study.json"))
+    assert [c["status"] for c in doc["cases"]] == ["partial", "partial"]     # neither has a case.json
+    # the verdict section: one change (L1 → L2) at T = 1, none at T = 3
+    verdict = report.split("## Verdict: converged to 5%")[1].split("\n## ")[0]
+    assert "| group (short time) | levels | p at 1 | p at 3 | n at 1 | n at 3 |" in verdict
+    assert "| all | 1, 2 | undecided: one change (L1→L2) 0.001, no order | – |" in verdict
+
+
+# ---- the verdict: from which level each answer is within 5 % (comparisons/study/verdict.py) ----
+
+
+def test_window_verdict_counts_the_errors_of_each_change():
+    from comparisons.study.verdict import window_verdict
+    # level 2 → 3 changes 2 %, level 3 → 4 0.5 %, errors small: level 2, and the band printed
+    assert window_verdict([2.04, 2.0, 1.99], [0.002, 0.002, 0.002], [2, 3, 4]).startswith("level 2 (so level 4 too)")
+    # the first change 10 % (resolved), the second within: from level 3
+    assert window_verdict([2.2, 2.0, 1.99], [0.002] * 3, [2, 3, 4]).startswith("level 3 (so level 4 too)")
+    # the same 1 % change with errors of 5 % each is not a convergence: undecided, band given
+    v = window_verdict([2.02, 2.0], [0.1, 0.1], [2, 3])
+    assert v.startswith("undecided: last change 1 % ± 7.1 %")
+    # a resolved 10 % change: not converged at the finest level
+    assert window_verdict([2.2, 2.0], [0.01, 0.01], [2, 3]) == "not by level 3: last change 10 % (14.1σ)"
+    # one level, or no errors
+    assert window_verdict([2.0, None], [0.1, None], [2, 3]) == "–"
+    assert window_verdict([2.0, 2.01], [None, None], [2, 3]) == "undecided: last change 0.5 %, no error"
+
+
+def test_class_verdict():
+    from comparisons.study.verdict import class_verdict
+    assert class_verdict([(2, "kayaking"), (3, "kayaking")]) == "kayaking from level 2"
+    assert class_verdict([(2, "kayaking"), (3, "tumbling"), (4, "tumbling")]) == "tumbling from level 3"
+    assert class_verdict([(2, "kayaking"), (3, "tumbling")]) == "changes: L2 kayaking, L3 tumbling"
+    assert class_verdict([(2, "kayaking")]) == "–"
+
+
+@pytest.mark.parametrize("p", [1.0, 2.0])
+def test_early_verdict_from_the_distance_to_the_limit(p):
+    from comparisons.study.verdict import early_verdict
+    # the geometric sequence of test_early_table_…: E_L = 0.3 wmax 2^(−pL) (wmax = max |w| up to T ≈ 1.44)
+    rows = early_table([(lv, _series(lv, p)) for lv in (2, 3, 4)], [10.0])
+    wmax = max(np.linalg.norm([np.sin(0.3 * t), 1.0, t / 40.0]) for t in np.arange(0, 10.01, 0.25))
+    E = {L: 0.3 * wmax * 2.0 ** (-p * L) for L in (2, 3, 4)}
+    first = min(L for L in (2, 3, 4) if all(E[k] <= 0.05 for k in range(L, 5)))
+    assert first == {1.0: 4, 2.0: 2}[p]        # p = 1: E_3 = 0.054 just misses 5 %
+    v = early_verdict(rows[0], [2, 3, 4])
+    assert v.startswith(f"level {first}: E ≤ {E[first]:.2g} (order {p:.2f})") and "floor" not in v
+    # the same changes within 3× a time-integration floor of level 3: flagged
+    assert "within 3× the rtol floor" in early_verdict(rows[0], [2, 3, 4], {3: rows[0]["diffs"][1] / 2})
+    # a slow order: not shown; growing changes: not shown; a level that has not reached T: one change
+    slow = early_table([(lv, _series(lv, 0.25)) for lv in (2, 3, 4)], [10.0])[0]
+    assert early_verdict(slow, [2, 3, 4]).startswith("not shown: order 0.25 < 0.5")
+    grow = early_table([(lv, _series(lv, -1.0)) for lv in (2, 3, 4)], [10.0])[0]
+    assert "do not shrink" in early_verdict(grow, [2, 3, 4])
+    short = early_table([(2, _series(2, p)), (3, _series(3, p)), (4, _series(4, p, t_end=5.0))], [10.0])[0]
+    assert early_verdict(short, [2, 3, 4]) == f"undecided: one change (L2→L3) {short['diffs'][0]:.2g}, no order"
+    # a change below 3× the floor and no order: undecided at the floor
+    assert early_verdict(short, [2, 3, 4], {2: short["diffs"][0]}).startswith("undecided: last change")

@@ -426,9 +426,10 @@ def mesh_pairs(recs):
     mesh level (same study, capsule, membrane, start, tolerance and window), (group key, the records
     by level, [comparison of each finer level with the coarsest]). A comparison is a dict: lo, hi
     (records), v_lo, e_lo, v_hi, e_hi (C_eff or its folded fit, and s.e.), folded_lo, folded_hi,
-    pct (100 (v_hi − v_lo)/v_lo), and, when both have an error, z (the difference over the errors,
-    each level's run-to-run spread in quadrature), sd_lo, sd_hi (the spreads used; a level without
-    repeats taken to scatter as the other one does) and converged (|z| ≤ Z_SIGNIFICANT)."""
+    pct (100 (v_hi − v_lo)/v_lo), and, when both have an error, se (the difference's error: both
+    s.e. and each level's run-to-run spread in quadrature), z (the difference over se), sd_lo, sd_hi
+    (the spreads used; a level without repeats taken to scatter as the other one does) and
+    converged (|z| ≤ Z_SIGNIFICANT)."""
     groups = {}
     for r in recs:
         if r["level"] is not None:
@@ -450,7 +451,8 @@ def mesh_pairs(recs):
                 sd_lo = (lo.get("run_to_run") or {}).get("sd")
                 sd_hi = (hi.get("run_to_run") or {}).get("sd")
                 sd_lo, sd_hi = (sd_lo if sd_lo is not None else sd_hi), (sd_hi if sd_hi is not None else sd_lo)
-                c["z"] = (v_hi - v_lo) / math.sqrt(e_hi ** 2 + e_lo ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
+                c["se"] = math.sqrt(e_hi ** 2 + e_lo ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
+                c["z"] = (v_hi - v_lo) / c["se"] if c["se"] else math.copysign(math.inf, v_hi - v_lo)
                 c.update(sd_lo=sd_lo, sd_hi=sd_hi, converged=abs(c["z"]) <= Z_SIGNIFICANT)
             comps.append(c)
         out.append((k, g, vals, comps))
@@ -462,7 +464,10 @@ def mesh_convergence(recs):
     (mesh_pairs): C_eff at each level, the difference in standard errors and in per cent of the
     level-2 value. The standard errors include the run-to-run spread (run_to_run) where the
     parameters have one: a level that moves a start's orbit by less than its repeats differ shows
-    no mesh effect."""
+    no mesh effect. Agreeing within the errors is not being converged: each comparison also says
+    whether the change plus 2σ of it is within 5 % of the finer level's value (the ladder's verdict
+    rule, comparisons/study/verdict.py)."""
+    from .ladder import REL_TOL, Z_RESOLVED          # ladder imports this module
     pairs = mesh_pairs(recs)
     if not pairs:
         return "not decided: no case run at two mesh levels", [], None
@@ -481,8 +486,13 @@ def mesh_convergence(recs):
                       f", with the run-to-run spread {c['sd_lo']:.2g} (level {lo})"
                       + (f" and {c['sd_hi']:.2g} (level {hi})" if c["hi"].get("run_to_run") else
                          f", taken alike at level {hi}"))
+            # within its errors is not within 5 %: the change plus 2σ of it must be (verdict.py)
+            band = abs(c["v_hi"] - c["v_lo"]) + Z_RESOLVED * c["se"]
+            five = (f"within {REL_TOL:.0%}: shown" if band <= REL_TOL * abs(c["v_hi"]) else
+                    f"within {REL_TOL:.0%}: not shown (change + {Z_RESOLVED:g}σ = "
+                    f"{100 * band / abs(c['v_hi']):.0f} % of level {hi}'s)")
             parts.append(f"level {hi} − {lo}: {c['pct']:+.0f} % ({c['z']:+.1f}σ{spread}: level {lo} "
-                         f"{'agrees within its errors' if c['converged'] else 'is not converged'})")
+                         f"{'agrees within its errors' if c['converged'] else 'is not converged'}; {five})")
         texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
                      + "; ".join(parts))
     return "; ".join(texts), used, (tuple(verdicts) or None)
@@ -549,7 +559,9 @@ def findings_lines(entries, C_values=C_VALUES):
          "has it, else σ_blocks/√n over its convergence blocks (\"block s.e.\"); slopes are weighted "
          "fits, their error scaled by √(χ²/dof) when the points scatter beyond their errors; "
          f"\"significant\" means beyond {Z_SIGNIFICANT:g} standard errors. Discretisation error is not "
-         "in these ±: the last row compares mesh levels where a case was run at two, and where it finds "
+         "in these ±: the last row compares mesh levels where a case was run at two (and says whether the "
+         "change plus 2σ of it is within 5 %: agreeing within wide errors is not being converged; the "
+         "ladder's report gives this verdict for every quantity), and where it finds "
          "level 2 not converged, every answer resting on level-2 cases of that model says so and "
          "gives the finer level's C_eff beside level 2's. The long-time and "
          "mesh rows add, where one start was run at least 3 times with other numerics, the s.d. of "

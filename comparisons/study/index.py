@@ -5,7 +5,7 @@ from bim_capsule.io.atomic import write_text_atomic
 
 from .findings import C_VALUES, case_records, findings_lines
 from .plots import plot_findings_maps
-from .report import map_lines, study_rows
+from .report import map_lines, study_progress, study_rows
 from .spec import StudyError, default_studies_dir, list_study_ids, load_study
 from .state import case_wall_s, read_json
 from .tables import (RESULT_HEAD, SE_NOTE, fmt_wall, result_cells, sensitivity_table, summary_table,
@@ -32,10 +32,12 @@ def render_index(entries, results_dir):
         if doc is None and not _started(rows):
             L.append(f"| [{study.name}](#{study.name}) | – | not run |" + " – |" * 9)
             continue
+        progress = study_progress(study, results_dir)
         for c, s, info in rows:
             wall = case_wall_s(info)
             if s is None:
-                L.append(f"| {study.name} | {c.name} | {(info or {}).get('status', 'not run')} |"
+                status = (info or {}).get('status') or progress.get(c.name) or 'not run'
+                L.append(f"| {study.name} | {c.name} | {status} |"
                          + " – |" * 8 + f" {fmt_wall(wall)} |")
                 continue
             L.append(f"| {study.name} | {c.name} | {s.get('case_status') or s.get('run_status')} | "
@@ -57,7 +59,7 @@ def render_index(entries, results_dir):
             L.append((f"In progress: {done} of {len(rows)} cases analysed. " if done < len(rows) else "")
                      + f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
                      f"full report: [{study.name}/report.md]({study.name}/report.md).")
-        L += ["", summary_table(rows), ""] + map_lines(study, rows)
+        L += ["", summary_table(rows, study_progress(study, results_dir)), ""] + map_lines(study, rows)
         if study.report.reference:
             L += [sensitivity_table(rows, study.report.reference), ""]
         for name, paths in ((doc or {}).get("figures") or {}).items():

@@ -6,11 +6,12 @@ import os
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .early import FLOOR_FILE, early_lines, read_early, refresh_early
-from .ladder import ladder_lines
+from .ladder import REL_TOL, ladder_lines
 from .plots import study_figures
-from .state import case_wall_s, now_utc, read_json
+from .state import case_progress, case_wall_s, now_utc, read_json
 from .tables import (convergence_table, map_table, observations, sensitivity_table, summary_table,
                      total_wall_s)
+from .verdict import verdict_lines
 
 
 def study_rows(study, results_dir):
@@ -18,6 +19,21 @@ def study_rows(study, results_dir):
     base = os.path.join(results_dir, study.name)
     return [(c, read_json(os.path.join(base, c.name, "analysis.json")),
              read_json(os.path.join(base, c.name, "case.json"))) for c in study.cases]
+
+
+def study_progress(study, results_dir, runs_dir=None):
+    """{case name: "partial: γ̇t … of …"} for the cases without case.json whose folder (under runs_dir,
+    else results_dir) holds a trajectory or early samples: runs in progress or interrupted."""
+    out = {}
+    for c in study.cases:
+        if os.path.isfile(os.path.join(results_dir, study.name, c.name, "case.json")):
+            continue
+        for base in dict.fromkeys((runs_dir or results_dir, results_dir)):
+            text = case_progress(os.path.join(base, study.name, c.name))
+            if text:
+                out[c.name] = text
+                break
+    return out
 
 
 def study_command(study, sets=None):
@@ -50,9 +66,11 @@ def early_rows(study, results_dir):
             for c in study.cases]
 
 
-def render_study_report(study, rows, figures, command, wall_s=None, generated=None, early=None):
+def render_study_report(study, rows, figures, command, wall_s=None, generated=None, early=None,
+                        progress=None):
     """report.md of a study (markdown text); numbers from the analysis files (and, for the
-    short-time convergence, the rows `early` of early_rows), paths relative."""
+    short-time convergence, the rows `early` of early_rows; the status of unfinished cases from
+    `progress`, study_progress), paths relative."""
     L = [f"# {study.title}", "", f"Study `{study.name}` ({os.path.basename(study.path)}). {study.description}", ""]
     if study.reproduces:
         L += [f"Reproduces: {study.reproduces}.", ""]
@@ -67,7 +85,7 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
           f"{total_wall_s(rows):.0f} s"
           + (f" (this call {wall_s:.0f} s)" if wall_s else "")
           + ". Every number is read from the cases' analysis.json.", "",
-          "## Summary", "", summary_table(rows), ""]
+          "## Summary", "", summary_table(rows, progress), ""]
     if study.report.map:
         L += ["## Map", ""] + map_lines(study, rows)
     if study.report.reference:
@@ -78,6 +96,9 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
     if study.report.ladder and study.report.early:
         L += ["## Short-time mesh convergence", ""] + early_lines(
             early or [(c, None, None) for c, _, _ in rows], study.report.early, study.report.ladder)
+    if study.report.ladder:
+        L += [f"## Verdict: converged to {REL_TOL:.0%}", ""] + verdict_lines(
+            rows, early, study.report.early, study.report.ladder)
     ct = convergence_table(rows)
     if ct:
         L += ["## Convergence of C_eff", "",
@@ -99,7 +120,7 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
         if c.overrides:
             L += ["Overrides: " + ", ".join(f"`{k} = {v}`" for k, v in c.overrides.items()), ""]
         if s is None:
-            L += [f"Not analysed ({(info or {}).get('status', 'not run')}).", ""]
+            L += [f"Not analysed ({(info or {}).get('status') or (progress or {}).get(c.name) or 'not run'}).", ""]
             continue
         L += [f"- {o}" for o in observations(s)] + [""]
         for f in study.report.figures:
@@ -132,7 +153,8 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
            "cases": []}
     for c, s, info in rows:
         r = by_case.get(c.name) or next((x for x in old.get("cases", []) if x.get("case") == c.name), {})
-        status = (s or {}).get("case_status") or r.get("status") or (info or {}).get("status") or "not run"
+        status = ((s or {}).get("case_status") or r.get("status") or (info or {}).get("status")
+                  or ("partial" if case_progress(os.path.join(runs_dir, study.name, c.name)) else "not run"))
         # a case another process held ("locked") keeps no stale message once its analysis exists
         stale = r.get("status") == "locked" and status == "completed"
         doc["cases"].append({"case": c.name, "label": c.label, "status": status,
@@ -143,7 +165,8 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
     write_json_atomic(os.path.join(base, "study.json"), doc)
-    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early)
+    progress = study_progress(study, results_dir, runs_dir)
+    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early, progress=progress)
     path = os.path.join(base, "report.md")
     write_text_atomic(path, text)
     return path

@@ -48,6 +48,21 @@ def stored_run(case_dir):
             "t_last": t_last, "t_end": cfg.run.t_end}
 
 
+def case_progress(case_dir):
+    """How far an unfinished case has run (text), for a case folder without case.json: the stored
+    trajectory's last time (a run in progress or interrupted, resumable), else the last of its early
+    samples (comparisons/study/early.py, kept in git where the trajectory is not); None without
+    either."""
+    run = stored_run(case_dir)
+    if run is not None:
+        return f"partial: γ̇t {run['t_last']:.4g} of {run['t_end']:g}"
+    from .early import read_early
+    early = read_early(case_dir)
+    if early is not None and early["t"].size:
+        return f"partial: γ̇t ≥ {early['t'][-1]:.4g} (early samples)"
+    return None
+
+
 OUTPUT_KEYS = ("run.output_every", "run.snapshot_every")
 
 

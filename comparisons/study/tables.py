@@ -276,8 +276,9 @@ def _case_params(c, s):
     return case_metadata("", c.name, c.label, c.run_config)
 
 
-def summary_table(rows):
-    """Markdown table of a study's cases (parameters and results)."""
+def summary_table(rows, progress=None):
+    """Markdown table of a study's cases (parameters and results); progress: {case name: status
+    text} for cases not run to the end (study_progress)."""
     head = (SE_NOTE + "\n\n| case | r_p | K | Ca | α | β | level | C | γ̇t | status | " + RESULT_HEAD
             + " | wall |\n" + "|---" * 19 + "|\n")
     lines = []
@@ -287,7 +288,7 @@ def summary_table(rows):
         if s is None:
             lines.append(f"| {c.name} | {fmt(p['r_p'])} | {fmt(p['K'])} | {fmt(p['Ca'])} | "
                          f"{_deg(p['alpha'])} | {_deg(p['beta'])} | {p['level']} | {fmt(p['C'])} | "
-                         f"{fmt(p['t_end'], 'g')} | {(info or {}).get('status', 'not run')} |"
+                         f"{fmt(p['t_end'], 'g')} | {(info or {}).get('status') or (progress or {}).get(c.name) or 'not run'} |"
                          + " – |" * 8 + f" {fmt_wall(wall)} |")
             continue
         lines.append(f"| {c.name} | {fmt(s['r_p'])} | {fmt(s['K'])} | {fmt(s['Ca'])} | "
