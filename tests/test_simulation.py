@@ -6,7 +6,7 @@ import pytest
 
 from bim_capsule.dynamics.model import CapsuleModel
 from bim_capsule.dynamics.simulation import RunUnstable, simulate
-from bim_capsule.io.config import parse_config
+from bim_capsule.io.config import RunParams, parse_config
 from bim_capsule.io.trajectory import SERIES, read_trajectory
 from comparisons.cli import main as capsule
 
@@ -94,6 +94,28 @@ def test_states_dense_output_samples_the_same_run_and_keeps_the_step_states():
         assert 0 < d < 2e-5, (k, d)            # 3rd- against 4th-order interpolation: p, n 2.1e-6
     # γ̇t 1 is the end of the last step: the state itself in both
     np.testing.assert_allclose(quad["snapshots_x"][-1], herm["snapshots_x"][-1], rtol=0, atol=0)
+
+
+def test_the_dense_output_may_change_on_resume_and_only_the_later_samples_follow_it(tmp_path):
+    """run.dense_output is an output setting (RESUMABLE_KEYS): a run sampled with hermite may be
+    continued with states. Against the same two-part run sampled with one kind throughout: the
+    same steps, the samples up to the first end the hermite ones, those after it the states ones."""
+    assert RunParams().dense_output == "states"
+    cfg = small_config(scheme="implicit", t_end=1.0, output_every=0.05, snapshot_every=0.5)
+
+    def two_parts(first, then, folder):
+        simulate(cfg.with_run(dense_output=first, t_end=0.5), out_dir=tmp_path / folder)
+        return simulate(cfg.with_run(dense_output=then), out_dir=tmp_path / folder, resume=True)
+    herm, quad = two_parts("hermite", "hermite", "h"), two_parts("states", "states", "s")
+    both = two_parts("hermite", "states", "hs")
+    assert both["attrs"]["stats_steps"] == quad["attrs"]["stats_steps"] == herm["attrs"]["stats_steps"]
+    np.testing.assert_array_equal(both["snapshots_x"][-1], quad["snapshots_x"][-1])   # γ̇t 1: a step end
+    early, late = both["t"] <= 0.5 + 1e-12, both["t"] > 0.5 + 1e-9
+    for k in ("p", "n", "com"):
+        np.testing.assert_array_equal(both[k][early], herm[k][early])
+        np.testing.assert_array_equal(both[k][late], quad[k][late])
+    for k in ("p", "n"):                        # (the centre of mass hardly moves: ~1e-11)
+        assert np.abs(quad[k][late] - herm[k][late]).max() > 1e-9          # the two kinds do differ
 
 
 def test_resume_rejects_a_different_configuration(tmp_path):

@@ -4,13 +4,15 @@
                smooth solution, but the velocities u = f(x) carry the stiff membrane modes that an
                L-stable step damps and the states do not: with h·λ ≫ 1 the cubic overshoots
                by ~ h·|u − (x1 − x0)/h| (at level 4 up to 20-30 % of the shortest edge between
-               steps, which shows as spikes in the energies, p and n of the recorded samples)
+               steps, which shows as spikes in the energies, p and n of the recorded samples;
+               at level 3 |Δp| up to 4e-3 against 4e-4 with states, README "Time integration")
     states     the quadratic through the last three accepted states (t_m, x_m), (t0, x0), (t1, x1)
                (Lagrange): 3rd order, the integrator's own, and uses no velocity; the first step
                of a run (no earlier state) falls back to hermite
 
-    resolve_dense_output(setting, n_nodes)   run.dense_output → "hermite" | "states" ("auto": states
-                                             from STATES_OUTPUT_NODES nodes on, i.e. level 4)
+    resolve_dense_output(setting, n_nodes)   run.dense_output → "hermite" | "states" (the default;
+                                             "auto": states from STATES_OUTPUT_NODES nodes on, i.e.
+                                             level 4, the default of 2026-12-15 … 21)
     interpolate(kind, prev, interval, t)      x(t) for t in [t0, t1]; prev = (t_m, x_m) or None
 
 Times in 1/γ̇, positions in c.

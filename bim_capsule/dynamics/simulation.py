@@ -3,8 +3,8 @@
     simulate(cfg, out_dir)  →  dict of arrays (the layout of io/trajectory.py)
 
 Observables are recorded every `run.output_every` (interpolated to the exact output times inside
-each step by run.dense_output: the cubic Hermite polynomial, or from level 4 on the quadratic
-through the last three states; dynamics/dense_output.py), node positions every
+each step by run.dense_output: by default the quadratic through the last three states, or the
+cubic Hermite polynomial; dynamics/dense_output.py), node positions every
 `run.snapshot_every`. With an
 out_dir the whole file DIR/trajectory.h5 is rewritten atomically every `run.checkpoint_every`
 wall-clock seconds, with the integrator state, so `resume=True` continues a killed run exactly.
@@ -139,7 +139,7 @@ def _check_resumable(stored_cfg: RunConfig, cfg: RunConfig):
     diff = config_difference(stored_cfg, cfg)
     if diff:
         raise ValueError(f"--resume: the configuration differs from the stored run in {diff}; "
-                         "only run.t_end and run.checkpoint_every may change")
+                         "only run.t_end, run.checkpoint_every and run.dense_output may change")
 
 
 def _trajectory_dict(series, snaps, model, attrs, checkpoint):

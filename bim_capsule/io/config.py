@@ -76,10 +76,12 @@ class RunParams:
                        precision LU, every solve refined in double: the same solves to ≲ 1e-10
                        relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
                        default: mixed from 2000 nodes on, i.e. level 4; double below)
-    dense_output     : the samples inside a step: "hermite" (cubic from the end states and
-                       velocities), "states" (quadratic through the last three states: no
-                       velocity, so no overshoot from the stiff modes) or "auto" (the default:
-                       states from 2000 nodes on, i.e. level 4; dynamics/dense_output.py)
+    dense_output     : the samples inside a step: "states" (the default: quadratic through the
+                       last three states, no velocity, so no overshoot from the stiff modes),
+                       "hermite" (cubic from the end states and velocities) or "auto" (states
+                       from 2000 nodes on, i.e. level 4, hermite below: the default of
+                       2026-12-15 … 12-21); dynamics/dense_output.py. An output setting: the
+                       steps are the same, so it may change when a run is resumed
     Each study file pins the values its results were run with: at the study case (curved,
     K 0.36, Ca 0.12, C 50) 0.1 / "cheap" led to another long-time orbit, as did rtol / 4 and a
     start 1° away (README, "Near-field plan").
@@ -98,7 +100,7 @@ class RunParams:
     near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
     lu_precision: str = "auto"
-    dense_output: str = "auto"
+    dense_output: str = "states"
 
     def __post_init__(self):
         scheme = SCHEME_ALIASES.get(self.scheme, self.scheme)
@@ -284,13 +286,15 @@ def config_to_dict(cfg: RunConfig) -> dict:
     return {"capsule": d["capsule"], "membrane": mem, "initial": d["initial"], "run": d["run"]}
 
 
-# what may differ between a run and its resumption (or a study case and its extension)
-RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every")
+# what may differ between a run and its resumption (or a study case and its extension): the end,
+# the checkpoints, and how the samples between the (identical) steps are interpolated
+RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every", "run.dense_output")
 
 # defaults that have changed: "table.key" → the default before. A raw configuration recorded
 # by an older version (a study's case.json "config", which lists only what the study set) ran
 # with these values where it does not set the key (with_previous_defaults).
-PREVIOUS_DEFAULTS = {"run.near_plan_rebuild": 0.0}       # 0.1 since 2026-12-21
+PREVIOUS_DEFAULTS = {"run.near_plan_rebuild": 0.0,       # 0.1 since 2026-12-21
+                     "run.dense_output": "hermite"}       # before the key existed (auto, then states)
 
 
 def with_previous_defaults(raw: dict) -> dict:
