@@ -252,3 +252,31 @@ def test_early_verdict_from_the_distance_to_the_limit(p):
     assert early_verdict(short, [2, 3, 4]) == f"undecided: one change (L2→L3) {short['diffs'][0]:.2g}, no order"
     # a change below 3× the floor and no order: undecided at the floor
     assert early_verdict(short, [2, 3, 4], {2: short["diffs"][0]}).startswith("undecided: last change")
+
+
+def test_early_from_run_checks_the_configuration_and_replaces_on_request(tmp_path):
+    """tools/early_from_run.py: the run must be the case but for resumable keys (run.dense_output
+    among them); samples reaching no further are kept unless --replace."""
+    import importlib.util
+    import tomli_w
+    from bim_capsule.io.config import config_to_dict, parse_config
+    spec = importlib.util.spec_from_file_location("early_from_run", os.path.join(
+        os.path.dirname(__file__), "..", "tools", "early_from_run.py"))
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    case, run = tmp_path / "case", tmp_path / "run"
+    for d, raw in ((case, {"run": {"t_end": 1500.0, "dense_output": "hermite"}}),
+                   (run, {"run": {"t_end": 101.0, "dense_output": "states"}})):
+        d.mkdir()
+        (d / "config.toml").write_text(tomli_w.dumps(config_to_dict(parse_config(dict(raw, capsule={"level": 1})))))
+    _trajectory(run / "trajectory.h5", 8.0)
+    tool.main([str(run), str(case)])                                   # none there: written
+    first = read_early(str(case))
+    _trajectory(run / "trajectory.h5", 8.0, phase=1e-3)               # the same reach, other samples
+    tool.main([str(run), str(case)])
+    assert read_early(str(case))["p"] == pytest.approx(first["p"], abs=0)      # kept
+    tool.main([str(run), str(case), "--replace"])
+    assert np.abs(read_early(str(case))["p"] - first["p"]).max() > 5e-4       # replaced
+    (run / "config.toml").write_text((run / "config.toml").read_text().replace("rtol = ", "rtol = 1e-3 #"))
+    with pytest.raises(SystemExit, match="differs in run.rtol"):
+        tool.main([str(run), str(case), "--replace"])
