@@ -511,6 +511,14 @@ def test_measured_rate_from_the_case_histories(tmp_path):
     assert m["wall_s"] == pytest.approx(4.0) and m["units"] == pytest.approx(0.1 * f)
     assert m["per_unit"] == pytest.approx(4.0 / (0.1 * f))
     assert m["units_left"] == pytest.approx(0.1 * f)                   # "soft" still to run
+    # "soft" interrupted at γ̇t 0.04 before it wrote a history: 0.06 left, no wall time known
+    soft = res / "tiny" / "soft"
+    soft.mkdir()
+    with h5py.File(soft / "trajectory.h5", "w") as h:
+        h["t"] = np.arange(0.0, 0.0401, 0.01)
+        h.attrs["config"], h.attrs["status"] = "[run]\nt_end = 0.1\n", "running"
+    m = S.measured_rate(study, str(res))
+    assert m["units_left"] == pytest.approx(0.06 * f) and m["wall_s"] == pytest.approx(4.0)
 
 
 def test_block_trend_tells_a_drifting_orbit_from_a_steady_one():

@@ -40,8 +40,9 @@ def measured_rate(study, results_dir):
     recorded runs (s), "units": the γ̇t they covered, weighted to level 2 by _level_factor,
     "per_unit": wall_s / units (s per level-2 γ̇t) or None when nothing has run, "units_left": the
     level-2-weighted γ̇t still to run up to each case's t_end (extensions not counted)}.
-    A run killed before it recorded its history counts as not run."""
-    from .state import read_json
+    A run killed or interrupted before it recorded its history counts as run as far as its
+    trajectory reaches (units_left), its wall time as unknown (not in wall_s, units)."""
+    from .state import read_json, stored_run
     wall = units = left = 0.0
     for c in study.cases:
         cfg = c.run_config
@@ -55,6 +56,9 @@ def measured_rate(study, results_dir):
             if h.get("wall_s"):
                 wall += h["wall_s"]
                 units += (h["t_to"] - h["t_from"]) * f
+        if not info.get("history"):
+            run = stored_run(os.path.join(results_dir, study.name, c.name))
+            t_done = run["t_last"] if run else 0.0
         left += max(0.0, cfg.run.t_end - t_done) * f
     return {"wall_s": wall, "units": units, "per_unit": wall / units if units > 0 else None,
             "units_left": left}
