@@ -128,16 +128,17 @@ def ladder_lines(rows, axis="capsule.level"):
          f"(statistical, not discretisation); Δ the change to the next level over its standard error "
          f"(resolved beyond {Z_RESOLVED:g}); p = log₂(d₂/d₃) the observed order and q_∞ the Richardson "
          f"estimate, given only when the last two differences are resolved, of one sign and shrinking; "
-         f"the reference is q_∞, else the finest level; \"5 % from\" the coarsest level from which every "
-         f"finer one is within {REL_TOL:.0%} of the reference (a finest level counts only when its own "
-         f"last change is within {REL_TOL:.0%}); \"L2 off by\" level 2's distance from the reference in "
-         f"units of level 2's own standard error.", ""]
+         f"the reference is q_∞, else the finest level; \"central 5 % from\" the coarsest level from "
+         f"which every finer one is within {REL_TOL:.0%} of the reference (a finest level counts only "
+         f"when its own last change is within {REL_TOL:.0%}), central values only — the verdict section "
+         f"below also counts the errors; \"L2 off by\" level 2's distance from the reference in units "
+         f"of level 2's own standard error.", ""]
     for label, g in groups.items():
         levels = [lv for lv, _, _ in g]
         classes = ", ".join(f"L{lv} {s.get('orbit_class') or s.get('orbit_type') or '?'}" for lv, _, s in g)
         L += [f"**{label}** (cases {', '.join(c.name for _, c, _ in g)}; classes: {classes})", "",
               "| quantity | " + " | ".join(f"level {lv}" for lv in levels)
-              + " | Δ/σ per level | p | q_∞ | reference | L2 off by | 5 % from |",
+              + " | Δ/σ per level | p | q_∞ | reference | L2 off by | central 5 % from |",
               "|---" * (len(levels) + 7) + "|"]
         for key, name in QUANTITIES:
             vs = [value(s, key) for _, _, s in g]
