@@ -8,8 +8,8 @@ from .plots import plot_findings_maps
 from .report import map_lines, study_progress, study_rows
 from .spec import StudyError, default_studies_dir, list_study_ids, load_study
 from .state import case_wall_s, read_json
-from .tables import (RESULT_HEAD, SE_NOTE, fmt_wall, result_cells, sensitivity_table, summary_table,
-                     total_wall_s)
+from .tables import (RESULT_HEAD, SE_NOTE, fmt_wall, pending_status, result_cells, sensitivity_table,
+                     summary_table, total_wall_s)
 
 
 def _started(rows):
@@ -28,16 +28,15 @@ def render_index(entries, results_dir):
          SE_NOTE, "",
          "| study | case | status | " + RESULT_HEAD + " | wall |",
          "|---" * 12 + "|"]
+    progress = {study.name: study_progress(study, results_dir) for study, _, _ in entries}
     for study, rows, doc in entries:
         if doc is None and not _started(rows):
             L.append(f"| [{study.name}](#{study.name}) | – | not run |" + " – |" * 9)
             continue
-        progress = study_progress(study, results_dir)
         for c, s, info in rows:
             wall = case_wall_s(info)
             if s is None:
-                status = (info or {}).get('status') or progress.get(c.name) or 'not run'
-                L.append(f"| {study.name} | {c.name} | {status} |"
+                L.append(f"| {study.name} | {c.name} | {pending_status(c.name, info, progress[study.name])} |"
                          + " – |" * 8 + f" {fmt_wall(wall)} |")
                 continue
             L.append(f"| {study.name} | {c.name} | {s.get('case_status') or s.get('run_status')} | "
@@ -59,7 +58,7 @@ def render_index(entries, results_dir):
             L.append((f"In progress: {done} of {len(rows)} cases analysed. " if done < len(rows) else "")
                      + f"Command: `{doc.get('command')}`; simulation wall time of all cases {total:.0f} s; "
                      f"full report: [{study.name}/report.md]({study.name}/report.md).")
-        L += ["", summary_table(rows, study_progress(study, results_dir)), ""] + map_lines(study, rows)
+        L += ["", summary_table(rows, progress[study.name]), ""] + map_lines(study, rows)
         if study.report.reference:
             L += [sensitivity_table(rows, study.report.reference), ""]
         for name, paths in ((doc or {}).get("figures") or {}).items():

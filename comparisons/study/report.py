@@ -9,8 +9,8 @@ from .early import FLOOR_FILE, early_lines, read_early, refresh_early
 from .ladder import REL_TOL, ladder_lines
 from .plots import study_figures
 from .state import case_progress, case_wall_s, now_utc, read_json
-from .tables import (convergence_table, map_table, observations, sensitivity_table, summary_table,
-                     total_wall_s)
+from .tables import (convergence_table, map_table, observations, pending_status, sensitivity_table,
+                     summary_table, total_wall_s)
 from .verdict import verdict_lines
 
 
@@ -120,7 +120,7 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
         if c.overrides:
             L += ["Overrides: " + ", ".join(f"`{k} = {v}`" for k, v in c.overrides.items()), ""]
         if s is None:
-            L += [f"Not analysed ({(info or {}).get('status') or (progress or {}).get(c.name) or 'not run'}).", ""]
+            L += [f"Not analysed ({pending_status(c.name, info, progress)}).", ""]
             continue
         L += [f"- {o}" for o in observations(s)] + [""]
         for f in study.report.figures:
@@ -147,6 +147,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
     command = command or study_command(study, sets)
     old = read_json(os.path.join(base, "study.json")) or {}
     by_case = {r["case"]: r for r in records}
+    progress = study_progress(study, results_dir, runs_dir)
     doc = {"study": study.name, "title": study.title, "file": os.path.relpath(study.path) if study.path != "<study>" else None,
            "command": command, "generated": now_utc(), "last_call_wall_s": wall_s,
            "sets": sets or {}, "figures": {k: [os.path.relpath(p, base) for p in v] for k, v in figs.items()},
@@ -154,7 +155,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
     for c, s, info in rows:
         r = by_case.get(c.name) or next((x for x in old.get("cases", []) if x.get("case") == c.name), {})
         status = ((s or {}).get("case_status") or r.get("status") or (info or {}).get("status")
-                  or ("partial" if case_progress(os.path.join(runs_dir, study.name, c.name)) else "not run"))
+                  or ("partial" if c.name in progress else "not run"))
         # a case another process held ("locked") keeps no stale message once its analysis exists
         stale = r.get("status") == "locked" and status == "completed"
         doc["cases"].append({"case": c.name, "label": c.label, "status": status,
@@ -165,7 +166,6 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
     write_json_atomic(os.path.join(base, "study.json"), doc)
-    progress = study_progress(study, results_dir, runs_dir)
     text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early, progress=progress)
     path = os.path.join(base, "report.md")
     write_text_atomic(path, text)

@@ -276,6 +276,12 @@ def _case_params(c, s):
     return case_metadata("", c.name, c.label, c.run_config)
 
 
+def pending_status(name, info, progress=None):
+    """Status text of a case without an analysis: its case.json status, else how far an unfinished
+    run got (progress: {case name: text}, study_progress), else "not run"."""
+    return (info or {}).get("status") or (progress or {}).get(name) or "not run"
+
+
 def summary_table(rows, progress=None):
     """Markdown table of a study's cases (parameters and results); progress: {case name: status
     text} for cases not run to the end (study_progress)."""
@@ -288,7 +294,7 @@ def summary_table(rows, progress=None):
         if s is None:
             lines.append(f"| {c.name} | {fmt(p['r_p'])} | {fmt(p['K'])} | {fmt(p['Ca'])} | "
                          f"{_deg(p['alpha'])} | {_deg(p['beta'])} | {p['level']} | {fmt(p['C'])} | "
-                         f"{fmt(p['t_end'], 'g')} | {(info or {}).get('status') or (progress or {}).get(c.name) or 'not run'} |"
+                         f"{fmt(p['t_end'], 'g')} | {pending_status(c.name, info, progress)} |"
                          + " – |" * 8 + f" {fmt_wall(wall)} |")
             continue
         lines.append(f"| {c.name} | {fmt(s['r_p'])} | {fmt(s['K'])} | {fmt(s['Ca'])} | "

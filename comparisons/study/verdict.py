@@ -97,16 +97,10 @@ def early_verdict(row, levels, floors=None):
     at_floor = fl is not None and last < FLOOR_MARGIN * fl
     if row["err_finest"] is not None:
         # distance of each level from the limit: the later changes plus the finest level's own error
-        err, first = row["err_finest"], None
-        errs = [None] * len(levels)
-        errs[-1] = err
-        for i in range(len(diffs) - 1, -1, -1):
-            if diffs[i] is None:
-                break
-            err += diffs[i]
-            errs[i] = err
+        errs = [row["err_finest"] + sum(diffs[i:]) for i in range(len(levels))]
+        first = None
         for i in range(len(levels) - 1, -1, -1):
-            if errs[i] is None or errs[i] > REL_TOL:
+            if errs[i] > REL_TOL:
                 break
             first = levels[i]
         note = f"; last change within {FLOOR_MARGIN:g}× the rtol floor" if at_floor else ""
@@ -120,7 +114,7 @@ def early_verdict(row, levels, floors=None):
     if row["order"] is not None:
         return (f"not shown: order {row['order']:.2f} < {P_MIN:g} (changes "
                 f"{', '.join(f'{d:.2g}' for d in diffs)})")
-    return f"not shown: changes {', '.join('–' if d is None else f'{d:.2g}' for d in diffs)} do not shrink"
+    return f"not shown: changes {', '.join(f'{d:.2g}' for d in diffs)} do not shrink"
 
 
 def verdict_lines(rows, early, times, axis="capsule.level"):
