@@ -270,6 +270,58 @@ def test_resume_rules(tmp_path):
     assert traj["t"][-1] == pytest.approx(0.06) and "t_end = 0.06" in traj["attrs"]["config"]
 
 
+class _InterruptingModel:
+    """The run's model (delegated to), whose velocity sends this process SIGINT at its `after`-th call."""
+
+    def __init__(self, cfg, after):
+        from bim_capsule.dynamics.model import CapsuleModel
+        self._model, self._after, self._calls = CapsuleModel.from_config(cfg), after, 0
+
+    def __getattr__(self, name):
+        return getattr(self._model, name)
+
+    def velocity(self, x):
+        self._calls += 1
+        if self._calls == self._after:
+            os.kill(os.getpid(), signal.SIGINT)
+        return self._model.velocity(x)
+
+
+def test_an_unfinished_run_resumes_from_its_restart_file_alone(tmp_path):
+    """A machine lost with trajectory.h5 (and its dense Jacobian): restart.h5, kept in git, resumes it."""
+    from bim_capsule.dynamics.interrupt import RunInterrupted
+    from comparisons.study.state import stored_run
+    cfg = parse_config({"capsule": {"shape": "prolate", "r_p": 2.0, "level": 1},
+                        "membrane": {"Ca": 0.1}, "initial": {"alpha": 0.2, "beta": 1.0},
+                        "run": {"t_end": 3.0, "output_every": 0.01, "snapshot_every": 0.5}})
+    ref = simulate(cfg, out_dir=tmp_path / "ref")
+    assert not (tmp_path / "ref" / "restart.h5").exists()          # a completed run needs none
+    run = tmp_path / "run"
+    with pytest.raises(RunInterrupted):
+        simulate(cfg, out_dir=run, model=_InterruptingModel(cfg, 60))
+    full, light = read_trajectory(run / "trajectory.h5"), read_trajectory(run / "restart.h5")
+    assert "J" in full["checkpoint"] and "J" not in light["checkpoint"]
+    assert set(full["checkpoint"]) - set(light["checkpoint"]) == {"J"}
+    t_cut = float(light["checkpoint"]["last_t1"])
+    assert 0.1 < t_cut < 2.0 and light["t"][-1] <= t_cut
+    for k in SERIES:
+        np.testing.assert_array_equal(light[k], full[k], err_msg=k)
+    os.unlink(run / "trajectory.h5")                                # the machine is gone
+    assert stored_run(run)["t_last"] == pytest.approx(light["t"][-1])
+    with pytest.raises(RunExists, match="restart.h5"):
+        simulate(cfg, out_dir=run)
+    notes = []
+    out = simulate(cfg, out_dir=run, resume=True, log=notes.append)
+    assert any("resuming from" in n and "restart.h5" in n for n in notes)
+    assert not (run / "restart.h5").exists() and (run / "trajectory.h5").exists()
+    assert out["attrs"]["status"] == "completed" and len(out["t"]) == len(ref["t"])
+    before = ref["t"] <= t_cut
+    np.testing.assert_allclose(out["p"][before], ref["p"][before], rtol=0, atol=1e-13)
+    # after it, a new Jacobian: the same trajectory to the integration tolerance, not to round-off
+    dp = np.abs(out["p"] - ref["p"]).max()
+    assert dp < 1e-4, dp
+
+
 def test_an_unstable_run_resumes_only_with_force(tmp_path):
     cfg = parse_config({"capsule": {"shape": "prolate", "r_p": 2.0, "level": 1},
                         "membrane": {"Ca": 0.1}, "initial": {"alpha": 0.2, "beta": 1.0},

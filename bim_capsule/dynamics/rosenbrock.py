@@ -109,15 +109,19 @@ class RosenbrockW:
         return s
 
     def restore(self, s):
-        """Continue from a state() dictionary."""
+        """Continue from a state() dictionary; one without "J" (a restart file's, io/trajectory.py)
+        gets a new Jacobian at its state (then the continuation is not bitwise an uninterrupted run's)."""
         self.t, self.h, self.jac_age = float(s["t"]), float(s["h"]), int(s["jac_age"])
-        self.x, self.u, self.J = np.array(s["x"]), np.array(s["u"]), np.array(s["J"])
-        self.xJ = np.array(s["xJ"])
+        self.x, self.u = np.array(s["x"]), np.array(s["u"])
         self.counters = {k: int(s.get(f"count_{k}", 0)) for k in self.counters}
         self._lu_h = None
         if self.near_plan is not None:          # the plan the stored run used (x_P), else x
             self.xP = np.array(s["xP"] if "xP" in s else s["x"])
             self.near_plan.anchor(self.xP)
+        if "J" in s:
+            self.J, self.xJ = np.array(s["J"]), np.array(s["xJ"])
+        else:
+            self._new_jacobian()
 
     def stats(self):
         """Counters: steps, rejected steps, velocity evaluations, Jacobian builds, LU factorisations."""

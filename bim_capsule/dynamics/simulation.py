@@ -7,7 +7,9 @@ each step by run.dense_output: by default the quadratic through the last three s
 cubic Hermite polynomial; dynamics/dense_output.py), node positions every
 `run.snapshot_every`. With an
 out_dir the whole file DIR/trajectory.h5 is rewritten atomically every `run.checkpoint_every`
-wall-clock seconds, with the integrator state, so `resume=True` continues a killed run exactly.
+wall-clock seconds, with the integrator state, so `resume=True` continues a killed run exactly;
+while the run is unfinished DIR/restart.h5 (io/trajectory.py: the same without the dense Jacobian,
+small enough for git) is written with it, and resumes the run where trajectory.h5 is gone.
 The folder is held with its writer lock (io/lock.py) for the whole run; SIGINT and SIGTERM end
 the run after the current step with a checkpoint (dynamics/interrupt.py).
 """
@@ -27,7 +29,8 @@ from ..geometry.topology import edges
 from ..io.atomic import write_text_atomic
 from ..io.config import RunConfig, config_difference, dumps_config, loads_config
 from ..io.lock import folder_lock
-from ..io.trajectory import SERIES, read_trajectory, remove_temporaries, write_trajectory
+from ..io.trajectory import (RESTART, SERIES, TRAJECTORY, read_trajectory, remove_temporaries, run_file,
+                             write_restart, write_trajectory)
 from ..membrane import DegenerateGeometry
 from .ab2 import AB2, ab2_step_size
 from .dense_output import interpolate, resolve_dense_output
@@ -153,20 +156,22 @@ def _trajectory_dict(series, snaps, model, attrs, checkpoint):
 def _check_folder(out_dir, cfg: RunConfig, resume, force):
     """Apply the rules for an output folder before anything is built; the stored run on resume.
 
-    A new run refuses a folder that holds one (trajectory.h5 or config.toml) unless force; resume
-    needs a run with a checkpoint, of the same configuration, not unstable (unless force), and
-    a run.t_end no shorter than the time its data reach.
+    A new run refuses a folder that holds one (trajectory.h5, restart.h5 or config.toml) unless
+    force; resume needs a run with a checkpoint (io/trajectory.run_file: trajectory.h5, else
+    restart.h5), of the same configuration, not unstable (unless force), and a run.t_end no
+    shorter than the time its data reach.
     """
-    path = os.path.join(out_dir, "trajectory.h5")
     if not resume:
-        held = [f for f in ("trajectory.h5", "config.toml") if os.path.exists(os.path.join(out_dir, f))]
+        held = [f for f in (TRAJECTORY, RESTART, "config.toml") if os.path.exists(os.path.join(out_dir, f))]
         if held and not force:
             raise RunExists(f"{out_dir} already holds a run ({', '.join(held)}): resume it (--resume), "
                             "replace it (--force), or choose another output folder")
         return None
-    if not os.path.exists(path):
-        raise ValueError(f"--resume: {out_dir} holds no run to resume (no trajectory.h5)")
+    path = run_file(out_dir)
+    if path is None:
+        raise ValueError(f"--resume: {out_dir} holds no run to resume (no {TRAJECTORY} or {RESTART})")
     traj = read_trajectory(path)
+    traj["path"] = path
     _check_resumable(loads_config(traj["attrs"]["config"]), cfg)
     ck = traj["checkpoint"]
     if not ck:
@@ -215,6 +220,10 @@ def simulate(cfg: RunConfig, out_dir=None, resume=False, progress=None, model=No
         stored = _check_folder(out_dir, cfg, resume, force)
         if stored is not None and stored["attrs"].get("status") == "unstable":
             log(f"continuing a run that went unstable: {stored['attrs'].get('message')}")
+        if stored is not None and os.path.basename(stored["path"]) == RESTART:
+            log(f"resuming from {stored['path']} (no {TRAJECTORY} here, or it reaches less far): the "
+                "Jacobian is rebuilt, so the continuation agrees with an uninterrupted run to the "
+                "integration tolerance, not to round-off")
         return _simulate(cfg, out_dir, stored, progress, model, log, replace=not resume)
 
 
@@ -237,7 +246,7 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
     volume0 = enclosed_volume(x_init, faces)
     stepper = make_stepper(cfg, model, x_init)
     rec = _Recorder(cfg, n_nodes)
-    path = os.path.join(out_dir, "trajectory.h5") if out_dir else None
+    path = os.path.join(out_dir, TRAJECTORY) if out_dir else None
     attrs = {"config": dumps_config(cfg), "version": __version__, "git_revision": git_revision(),
              "status": "running", "message": ""}
     if stored is not None:
@@ -269,9 +278,14 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
         if prev is not None:
             ckpt.update(last_tm=prev[0], last_xm=prev[1])
         if path:
-            write_trajectory(path, series, snaps,
-                             {"faces": faces, "x_rest": model.rest.x, "tips": np.array(model.rest.tips),
-                              "marker": model.rest.marker}, a, ckpt)
+            mesh = {"faces": faces, "x_rest": model.rest.x, "tips": np.array(model.rest.tips),
+                    "marker": model.rest.marker}
+            write_trajectory(path, series, snaps, mesh, a, ckpt)
+            restart = os.path.join(out_dir, RESTART)
+            if status != "completed":           # the copy that travels (git) while unfinished
+                write_restart(restart, series, snaps, mesh, a, ckpt)
+            elif os.path.exists(restart):
+                os.unlink(restart)
             write_text_atomic(os.path.join(out_dir, "config.toml"), attrs["config"])
             if replace and not saved:           # the replaced run's analysis no longer applies
                 for f in _DERIVED:

@@ -17,6 +17,13 @@ The file is always written whole to a temporary file and renamed over the old on
 killed at any moment leaves the last complete file (and its checkpoint) intact; the temporary
 files such a kill leaves behind are removed by `remove_temporaries` when the next run starts.
 A missing, truncated or corrupt file is reported as a TrajectoryFileError naming the file.
+
+DIR/restart.h5, beside it while a run is unfinished (running, interrupted, unstable), has the same
+layout without the checkpoint's dense Jacobian (HEAVY_CHECKPOINT; 470 MB at level 4), its series
+compressed: a few MB at most, small enough to keep in git, so a run whose trajectory.h5 is lost
+with its machine resumes from it (`run_file`); the Jacobian is then rebuilt, and the continuation
+agrees with an uninterrupted run to the integration tolerance instead of to round-off. A completed
+run removes it.
 """
 import glob
 import os
@@ -25,21 +32,27 @@ import numpy as np
 
 from .atomic import atomic_path
 
+TRAJECTORY, RESTART = "trajectory.h5", "restart.h5"
+HEAVY_CHECKPOINT = ("J",)       # checkpoint keys left out of RESTART (rebuilt on resume)
+
 SERIES = ("t", "p", "n", "com", "volume", "area", "energy", "energy_inplane", "energy_bending",
           "edge_min", "edge_max")
 
 
-def write_trajectory(path, series: dict, snapshots: dict, mesh: dict, attrs: dict, checkpoint=None):
+def write_trajectory(path, series: dict, snapshots: dict, mesh: dict, attrs: dict, checkpoint=None,
+                     compress=False):
     """Write the whole trajectory file atomically (temporary file in the same folder, then rename).
 
     series: name → array (T, …) for the names in SERIES; snapshots: {"t": (S,), "x": (S, N, 3)};
-    mesh: {"faces", "x_rest", "tips", "marker"}; attrs: strings/numbers; checkpoint: name → array.
+    mesh: {"faces", "x_rest", "tips", "marker"}; attrs: strings/numbers; checkpoint: name → array;
+    compress: gzip the series too (the snapshots always are).
     """
     import h5py
+    packed = {"compression": "gzip", "shuffle": True} if compress else {}
     with atomic_path(path, suffix=".h5.tmp") as tmp:
         with h5py.File(tmp, "w") as f:
             for k in SERIES:
-                f.create_dataset(k, data=np.asarray(series[k], dtype=float))
+                f.create_dataset(k, data=np.asarray(series[k], dtype=float), **packed)
             g = f.create_group("snapshots")
             g.create_dataset("t", data=np.asarray(snapshots["t"], dtype=float))
             g.create_dataset("x", data=np.asarray(snapshots["x"], dtype=float), compression="gzip")
@@ -52,6 +65,26 @@ def write_trajectory(path, series: dict, snapshots: dict, mesh: dict, attrs: dic
                 g = f.create_group("checkpoint")
                 for k, v in checkpoint.items():
                     g.create_dataset(k, data=np.asarray(v))
+
+
+def write_restart(path, series: dict, snapshots: dict, mesh: dict, attrs: dict, checkpoint: dict):
+    """Write DIR/restart.h5 (atomically): write_trajectory's file without HEAVY_CHECKPOINT, compressed."""
+    light = {k: v for k, v in checkpoint.items() if k not in HEAVY_CHECKPOINT}
+    write_trajectory(path, series, snapshots, mesh, attrs, light, compress=True)
+
+
+def run_file(folder):
+    """The file a run folder's run is read from: DIR/trajectory.h5, or DIR/restart.h5 when that is
+    the only one or reaches further (e.g. committed from another machine); None when it has neither."""
+    paths = [os.path.join(folder, f) for f in (TRAJECTORY, RESTART)]
+    have = [p for p in paths if os.path.isfile(p)]
+    if len(have) < 2:
+        return have[0] if have else None
+    try:
+        reach = [read_header(p)["t_last"] for p in have]
+    except TrajectoryFileError:
+        return have[0]          # reading it again reports what is wrong with it
+    return have[1] if reach[1] > reach[0] else have[0]
 
 
 TEMPORARY_PATTERNS = ("*.h5.tmp", ".*.tmp")     # io/atomic.py's temporaries (and those of older versions)

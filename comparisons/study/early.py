@@ -96,11 +96,13 @@ def write_early(out_dir, data, name=EARLY_FILE):
 
 
 def refresh_early(run_dir, out_dir, t_max, name=EARLY_FILE):
-    """Write out_dir/NAME from run_dir/trajectory.h5 up to t_max (γ̇t) when there is no early
-    file yet or the trajectory now reaches further (up to t_max) than the one it was taken from;
-    keep it otherwise (also when the trajectory is not on this machine). Returns True if written."""
-    traj = os.path.join(run_dir, "trajectory.h5")
-    if not os.path.isfile(traj):
+    """Write out_dir/NAME from run_dir/trajectory.h5 (or its restart.h5, bim_capsule.io.trajectory
+    .run_file) up to t_max (γ̇t) when there is no early file yet or the run now reaches further (up
+    to t_max) than the one it was taken from; keep it otherwise (also when the run is not on this
+    machine). Returns True if written."""
+    from bim_capsule.io.trajectory import run_file
+    traj = run_file(run_dir)
+    if traj is None:
         return False
     try:
         old = read_early(out_dir, name)

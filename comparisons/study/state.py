@@ -1,4 +1,4 @@
-"""A case folder on disk: its JSON files, the run it holds (trajectory.h5) and what running it to
+"""A case folder on disk: its JSON files, the run it holds (trajectory.h5 or restart.h5) and what running it to
 a t_end would do (plan_case). Its writer lock is bim_capsule.io.lock's, the same as `capsule run`'s."""
 import datetime as _dt
 import json
@@ -31,12 +31,13 @@ def read_json(path):
 
 
 def stored_run(case_dir):
-    """What a case folder holds: None, or {status, message, config (RunConfig), t_last, t_end}."""
-    path = os.path.join(case_dir, "trajectory.h5")
-    if not os.path.isfile(path):
-        return None
+    """What a case folder holds: None, or {status, message, config (RunConfig), t_last, t_end} of
+    its trajectory.h5, or of its restart.h5 where that is the only one (bim_capsule.io.trajectory)."""
     from bim_capsule.io.config import loads_config
-    from bim_capsule.io.trajectory import TrajectoryFileError, read_header
+    from bim_capsule.io.trajectory import TrajectoryFileError, read_header, run_file
+    path = run_file(case_dir)
+    if path is None:
+        return None
     from .spec import StudyError
     try:
         head = read_header(path)
