@@ -117,6 +117,8 @@ def test_a_trial_stage_outside_the_models_domain_rejects_the_step_instead_of_end
     exact = np.exp(2.0 * lam) * np.ones((2, 3))
     assert np.abs(x_ok - exact).max() < 1e-5 and np.abs(x - exact).max() < 1e-5
     assert c["rejected"] >= c_ok["rejected"] + 2
+    # each failing call ends its attempt: three rejections counted as leaving the domain
+    assert c_ok["rejected_domain"] == 0 and c["rejected_domain"] == 3
     with pytest.raises(DegenerateGeometry):                   # without reject_on it still ends the run
         run((5,), ())
 

@@ -88,8 +88,10 @@ class RosenbrockW:
         self.plan_rebuild = float(plan_rebuild)
         self.reject_on = tuple(reject_on)
         self.xP = None
-        self.counters = {"steps": 0, "rejected": 0, "evaluations": 0, "jacobians": 0, "factorizations": 0,
-                         "plans": 0}
+        # rejected_domain: the rejected steps (of "rejected") whose trial stage or new state left the
+        # model's domain (reject_on) or was not finite, rather than failing the error test
+        self.counters = {"steps": 0, "rejected": 0, "rejected_domain": 0, "evaluations": 0, "jacobians": 0,
+                         "factorizations": 0, "plans": 0}
 
     # --- state -------------------------------------------------------------------------------
     def start(self, t, x):
@@ -124,7 +126,9 @@ class RosenbrockW:
             self._new_jacobian()
 
     def stats(self):
-        """Counters: steps, rejected steps, velocity evaluations, Jacobian builds, LU factorisations."""
+        """Counters: steps, rejected steps (and of them those rejected because a trial state left the
+        model's domain or was not finite), velocity evaluations, Jacobian builds, LU factorisations,
+        near-field plans; the last step size."""
         return dict(self.counters, dt_last=self.h)
 
     # --- internals ---------------------------------------------------------------------------
@@ -210,14 +214,16 @@ class RosenbrockW:
             h = min(self.h, self.dt_max, self.t_stop - self.t)
             x1, e = self._attempt(h)
             ok = np.isfinite(e) and e <= 1.0
+            domain = not np.isfinite(e)         # a trial stage left the model's domain, or NaN
             fac = 0.9 * (e if e > 0 else 1e-10) ** (-1.0 / (ORDER_EMBEDDED + 1)) if np.isfinite(e) else 0.2
             if ok:
                 try:
                     u1 = self._f(x1)
                     break
                 except self.reject_on:          # the new state left the model's domain: reject
-                    fac = 0.2
+                    fac, domain = 0.2, True
             self.counters["rejected"] += 1
+            self.counters["rejected_domain"] += domain
             self.h = h * min(1.0, max(0.2, fac))
             if self.jac_age > 0:
                 self._new_jacobian()
