@@ -118,6 +118,23 @@ def test_the_dense_output_may_change_on_resume_and_only_the_later_samples_follow
         assert np.abs(quad[k][late] - herm[k][late]).max() > 1e-9          # the two kinds do differ
 
 
+def test_the_jacobian_interval_is_used_checked_and_may_change_on_resume(tmp_path):
+    """run.jacobian_every: the implicit stepper rebuilds J that often (1: at every step), the same
+    trajectory within the tolerance; a resumed run may change it; bad values name the key."""
+    cfg = small_config(scheme="implicit", t_end=1.0, output_every=0.05, snapshot_every=0.5)
+    every = simulate(cfg.with_run(jacobian_every=1))["attrs"]
+    default = simulate(cfg)
+    assert RunParams().jacobian_every == 25
+    assert every["stats_jacobians"] == every["stats_steps"] + 1          # the start's and one per step
+    assert default["attrs"]["stats_jacobians"] < default["attrs"]["stats_steps"] / 5
+    simulate(cfg.with_run(t_end=0.5), out_dir=tmp_path)
+    resumed = simulate(cfg.with_run(jacobian_every=1), out_dir=tmp_path, resume=True)
+    assert np.abs(resumed["p"] - default["p"]).max() < 1e-4               # rtol 2.5e-5 over γ̇t 0 → 1
+    for bad in (0, 2.5, 20000):
+        with pytest.raises(ValueError, match="run.jacobian_every"):
+            RunParams(jacobian_every=bad)
+
+
 def test_resume_rejects_a_different_configuration(tmp_path):
     cfg = small_config()
     simulate(cfg.with_run(t_end=0.01), out_dir=tmp_path)

@@ -258,7 +258,7 @@ def make_implicit_stepper(cfg, model):
     scheme = JACOBIAN_SCHEME if cfg.run.jacobian_quadrature == "cheap" else None
     return RosenbrockW(model.velocity, lambda x: velocity_jacobian(model, x, colors, support, scheme),
                        rtol=cfg.run.rtol, atol=cfg.run.atol, dt0=min(1e-2, cfg.run.dt_max),
-                       dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end,
+                       dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end, jac_every=cfg.run.jacobian_every,
                        near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild,
                        reject_on=(DegenerateGeometry,),
                        lu_precision=resolve_lu_precision(cfg.run.lu_precision, n))

@@ -72,6 +72,12 @@ class RunParams:
                        the velocity's rules, "cheap" with fewer far-field points
                        (single_layer.JACOBIAN_SCHEME; a W-method keeps its order with any
                        approximate Jacobian)
+    jacobian_every   : implicit scheme: steps between Jacobian rebuilds (besides the rebuild after a
+                       step rejected with an old one); default 25. 1 rebuilds it at every step,
+                       which pays where the stale J limits the step (the energy scheme at level 4:
+                       4.4× the γ̇t per hour, README "Time integration") and costs more than it
+                       saves elsewhere (Meyer's at level 4: 0.4×; levels 2–3). W-methods keep their order with any J, so it
+                       changes the steps only within the tolerance and may change on resume
     lu_precision     : implicit scheme: precision of the LU of I − γhJ: "double", "mixed" (single-
                        precision LU, every solve refined in double: the same solves to ≲ 1e-10
                        relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
@@ -99,6 +105,7 @@ class RunParams:
     volume_correction: bool = True
     near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
+    jacobian_every: int = 25
     lu_precision: str = "auto"
     dense_output: str = "states"
 
@@ -118,6 +125,11 @@ class RunParams:
         _check_range("run.checkpoint_every", self.checkpoint_every, 0.0, 1e6, lo_open=True)
         _check_range("run.max_volume_change", self.max_volume_change, 0.0, 1.0, lo_open=True)
         _check_range("run.near_plan_rebuild", self.near_plan_rebuild, 0.0, 0.5)
+        _check_range("run.jacobian_every", self.jacobian_every, 1, 10000)
+        if self.jacobian_every != int(self.jacobian_every):
+            raise ValueError(f"run.jacobian_every must be a whole number of steps in [1, 10000], "
+                             f"got {self.jacobian_every!r}")
+        object.__setattr__(self, "jacobian_every", int(self.jacobian_every))
         if self.jacobian_quadrature not in ("cheap", "full"):
             raise ValueError(f"run.jacobian_quadrature must be 'cheap' or 'full', "
                              f"got {self.jacobian_quadrature!r}")
@@ -287,8 +299,10 @@ def config_to_dict(cfg: RunConfig) -> dict:
 
 
 # what may differ between a run and its resumption (or a study case and its extension): the end,
-# the checkpoints, and how the samples between the (identical) steps are interpolated
-RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every", "run.dense_output")
+# the checkpoints, how the samples between the (identical) steps are interpolated, and how often
+# the implicit scheme rebuilds its approximate Jacobian (the same W-method at the same tolerance:
+# the steps differ only within it, as after a restart file's rebuilt Jacobian)
+RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every", "run.dense_output", "run.jacobian_every")
 
 # defaults that have changed: "table.key" → the default before. A raw configuration recorded
 # by an older version (a study's case.json "config", which lists only what the study set) ran
