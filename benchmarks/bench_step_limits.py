@@ -14,6 +14,12 @@ step, wall time; and, at --samples times, the velocity's local part at the nodes
 maximum over the median, and the maximum's distance from the nearer tip (c). A second table gives
 the tips' resolution at rest: the radius of curvature of the spheroid's tip, a²/c with
 a = c/r_p, over the length of the tip's edges.
+With --from DIR (a run folder: its trajectory.h5, else restart.h5), the runs start instead from that
+run's checkpoint, --steps accepted steps each with the Jacobian every 25 steps and every step (the
+stored J where the file has one): γ̇t advanced, wall time, γ̇t per hour, rejections, builds.
+
+    .venv/bin/python benchmarks/bench_step_limits.py --from results/ladder/C1-L4-energy --steps 12
+
 One thread (numba and BLAS), one measurement each: the machine may be busy, compare the step counts.
 """
 import argparse
@@ -74,6 +80,27 @@ def run_row(level, scheme, t_end, jac_every, samples):
             "h_med": float(np.median(hs)), "wall": wall, "u_loc": worst}
 
 
+def from_checkpoint(run_dir, n_steps, jac_every):
+    """Advance n_steps accepted steps from the checkpoint of run_dir's run (its configuration,
+    run.jacobian_every = jac_every): {"t0", "t1", "wall", "counts" (counter increments)}."""
+    from bim_capsule.dynamics.model import CapsuleModel
+    from bim_capsule.dynamics.rosenbrock import make_implicit_stepper
+    from bim_capsule.io.config import loads_config
+    from bim_capsule.io.trajectory import read_trajectory, run_file
+    path = run_file(run_dir)
+    if path is None:
+        raise SystemExit(f"--from: {run_dir} holds no trajectory.h5 or restart.h5")
+    traj = read_trajectory(path)
+    cfg = loads_config(traj["attrs"]["config"]).with_run(jacobian_every=jac_every, t_end=1e6, output_every=1e3, snapshot_every=1e3)  # no stop, no outputs
+    st = make_implicit_stepper(cfg, CapsuleModel.from_config(cfg))
+    st.restore({k: v for k, v in traj["checkpoint"].items() if not k.startswith("last_")})
+    before, t0, w0 = dict(st.counters), st.t, time.perf_counter()
+    for _ in range(n_steps):
+        st.step()
+    return {"t0": t0, "t1": st.t, "wall": time.perf_counter() - w0,
+            "counts": {k: st.counters[k] - before[k] for k in st.counters}}
+
+
 def tip_resolution(level, r_p=4.8):
     """(R_tip, mean length of the tip's edges, their ratio) of the straight spheroid at rest (c)."""
     from bim_capsule.dynamics.model import CapsuleModel
@@ -95,10 +122,23 @@ def main():
     ap.add_argument("--t", type=float, default=10.0, help="γ̇t of each run (default 10)")
     ap.add_argument("--fresh", action="store_true", help="also run each case with the Jacobian rebuilt every step")
     ap.add_argument("--samples", type=int, default=10, help="times at which the local velocity is measured")
+    ap.add_argument("--from", dest="run_dir", help="start from this run folder's checkpoint instead")
+    ap.add_argument("--steps", type=int, default=12, help="with --from: accepted steps per run (default 12)")
     a = ap.parse_args()
-    if not a.t > 0 or a.samples < 1:
-        ap.error("--t must be > 0 and --samples ≥ 1")
+    if not a.t > 0 or a.samples < 1 or a.steps < 1:
+        ap.error("--t must be > 0, --samples ≥ 1 and --steps ≥ 1")
     from threadpoolctl import threadpool_limits
+    if a.run_dir:
+        print(f"from the checkpoint of {a.run_dir}, {a.steps} steps each, one thread")
+        print(f"{'J every':>7} {'γ̇t from':>9} {'to':>9} {'wall s':>7} {'γ̇t/h':>7} {'rejected':>8} {'domain':>6} {'Js':>4} {'LUs':>4}")
+        with threadpool_limits(limits=1, user_api="blas"):
+            for every in (25, 1):
+                r = from_checkpoint(a.run_dir, a.steps, every)
+                c = r["counts"]
+                print(f"{every:>7} {r['t0']:>9.4f} {r['t1']:>9.4f} {r['wall']:>7.0f} "
+                      f"{(r['t1'] - r['t0']) / r['wall'] * 3600:>7.2f} {c['rejected']:>8} "
+                      f"{c['rejected_domain']:>6} {c['jacobians']:>4} {c['factorizations']:>4}", flush=True)
+        return
     rows = []
     with threadpool_limits(limits=1, user_api="blas"):
         for scheme in a.schemes:                 # compile the kernels outside the timings
