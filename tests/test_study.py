@@ -383,6 +383,23 @@ def test_unstable_case_is_reported_and_not_retried(tmp_path):
     assert len(json.load(open(tmp_path / "tiny" / "slow" / "case.json"))["history"]) == 1
 
 
+def test_an_unfinished_runs_restart_file_travels_to_the_results_folder(tmp_path):
+    """With --runs, the small outputs are mirrored to the results folder (kept in git): an unfinished
+    run's restart.h5 too (also when interrupted), and it goes when the run has completed."""
+    from comparisons.study.runner import _mirror, _mirror_restart
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    runs.mkdir()
+    (runs / "restart.h5").write_bytes(b"light checkpoint")
+    (runs / "case.json").write_text("{}")
+    (runs / "trajectory.h5").write_bytes(b"heavy")
+    _mirror(str(runs), str(results))
+    assert (results / "restart.h5").read_bytes() == b"light checkpoint" and (results / "case.json").is_file()
+    assert not (results / "trajectory.h5").exists() and not list(results.glob(".*tmp"))
+    (runs / "restart.h5").unlink()                  # the run completed
+    _mirror_restart(str(runs), str(results))
+    assert not (results / "restart.h5").exists()
+
+
 def test_dask_local_cluster(tmp_path):
     from dask.distributed import LocalCluster
     study = S.load_study(write_study(tmp_path / "studies"))
@@ -397,6 +414,7 @@ def test_dask_local_cluster(tmp_path):
         _meta_ok(s, case)
         assert (tmp_path / "runs" / "tiny" / case.name / "trajectory.h5").is_file()
         assert not (tmp_path / "results" / "tiny" / case.name / "trajectory.h5").exists()
+        assert not (tmp_path / "runs" / "tiny" / case.name / "restart.h5").exists()     # completed
     with pytest.raises(S.StudyError, match="cannot connect"):
         S.run_study(study, results_dir=str(tmp_path / "x"), scheduler="tcp://127.0.0.1:9",
                     progress=False, log=quiet, scheduler_timeout=1.0)

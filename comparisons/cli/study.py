@@ -171,7 +171,8 @@ def register(sub):
                    help="results root (default results, or results-quick with --quick)")
     p.add_argument("--runs", default=None, metavar="DIR",
                    help="keep the trajectories (trajectory.h5) under DIR/NAME/CASE instead; the "
-                        "small outputs are copied to the results root")
+                        "small outputs (and an unfinished run's restart.h5) are copied to the results "
+                        "root")
     p.add_argument("--studies", default=None, metavar="DIR",
                    help="folder of the study files (default ./studies, else the checkout's)")
     p.add_argument("--no-extend", action="store_true",

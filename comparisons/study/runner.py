@@ -41,14 +41,32 @@ def _limit_threads(n):
             pass
 
 
+def _mirror_restart(src, dst):
+    """Copy src's restart.h5 (an unfinished run's light checkpoint, kept in git) to dst, or remove
+    dst's when src has none (the run has completed)."""
+    from bim_capsule.io.atomic import atomic_path
+    from bim_capsule.io.trajectory import RESTART
+    if os.path.abspath(src) == os.path.abspath(dst):
+        return
+    there, here = os.path.join(src, RESTART), os.path.join(dst, RESTART)
+    if os.path.isfile(there):
+        os.makedirs(dst, exist_ok=True)
+        with atomic_path(here, suffix=".h5.tmp") as tmp:
+            shutil.copy2(there, tmp)
+    elif os.path.isfile(here):
+        os.unlink(here)
+
+
 def _mirror(src, dst):
-    """Copy a case's small outputs (JSON, TOML, figures; not HDF5) from src to dst."""
+    """Copy a case's small outputs (JSON, TOML, figures, an unfinished run's restart.h5; not the
+    trajectory) from src to dst."""
     if os.path.abspath(src) == os.path.abspath(dst):
         return
     os.makedirs(dst, exist_ok=True)
     for f in _STATE_FILES:
         if os.path.isfile(os.path.join(src, f)):
             shutil.copy2(os.path.join(src, f), os.path.join(dst, f))
+    _mirror_restart(src, dst)
     fig = os.path.join(src, "figures")
     if os.path.isdir(fig):
         shutil.copytree(fig, os.path.join(dst, "figures"), dirs_exist_ok=True)
@@ -90,6 +108,7 @@ def run_case(spec):
 
 
 def _run_case(spec, rec):
+    from bim_capsule.dynamics.interrupt import RunInterrupted
     from bim_capsule.dynamics.simulation import RunUnstable, simulate
     an = AnalysisSpec(**{k: (tuple(v) if k == "window" and v is not None else v)
                          for k, v in spec["analysis"].items()})
@@ -111,6 +130,9 @@ def _run_case(spec, rec):
         try:
             simulate(cfg, out_dir=run_dir, resume=action != "new", force=action == "new",
                      progress=spec.get("progress"), command=f"capsule study {spec['study']}")
+        except RunInterrupted:                  # the checkpoint is written: let its light copy travel
+            _mirror_restart(run_dir, out_dir)
+            raise
         except RunUnstable as e:
             status = "unstable"
             rec["message"] = str(e)
