@@ -197,6 +197,13 @@ def test_a_ladder_report_takes_the_early_samples_of_a_run_in_progress(tmp_path):
     import json
     doc = json.load(open(res / "tinyladder" / "study.json"))
     assert [c["status"] for c in doc["cases"]] == ["partial", "partial"]     # neither has a case.json
+    # a new run of L2 (its trajectory lost) behind the early samples an earlier one took: both said
+    from comparisons.study.state import case_progress
+    _trajectory(runs / "tinyladder" / "L2" / "trajectory.h5", 1.0, phase=1e-3)
+    here = res / "tinyladder" / "L2"
+    os.replace(runs / "tinyladder" / "L2" / "trajectory.h5", here / "trajectory.h5")
+    assert case_progress(str(here)).startswith("partial: γ̇t 1 of ")
+    assert case_progress(str(here)).endswith("; early samples to γ̇t ≥ 2, from an earlier run")
     # the verdict section: one change (L1 → L2) at T = 1, none at T = 3
     verdict = report.split("## Verdict: converged to 5%")[1].split("\n## ")[0]
     assert "| group (short time) | levels | p at 1 | p at 3 | n at 1 | n at 3 |" in verdict

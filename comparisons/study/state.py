@@ -51,16 +51,19 @@ def stored_run(case_dir):
 
 def case_progress(case_dir):
     """How far an unfinished case has run (text), for a case folder without case.json: the stored
-    trajectory's last time (a run in progress or interrupted, resumable), else the last of its early
+    run's last time (trajectory.h5 or restart.h5: in progress or interrupted, resumable), with the
+    reach of its early samples where an earlier run took them further, else the last of its early
     samples (comparisons/study/early.py, kept in git where the trajectory is not); None without
     either."""
-    run = stored_run(case_dir)
-    if run is not None:
-        return f"partial: γ̇t {run['t_last']:.4g} of {run['t_end']:g}"
     from .early import read_early
-    early = read_early(case_dir)
-    if early is not None and early["t"].size:
-        return f"partial: γ̇t ≥ {early['t'][-1]:.4g} (early samples)"
+    run, early = stored_run(case_dir), read_early(case_dir)
+    reach = float(early["t"][-1]) if early is not None and early["t"].size else None
+    if run is not None:
+        further = (f"; early samples to γ̇t ≥ {reach:.4g}, from an earlier run"
+                   if reach is not None and reach > run["t_last"] + 1e-9 else "")
+        return f"partial: γ̇t {run['t_last']:.4g} of {run['t_end']:g}{further}"
+    if reach is not None:
+        return f"partial: γ̇t ≥ {reach:.4g} (early samples)"
     return None
 
 
