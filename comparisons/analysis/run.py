@@ -7,8 +7,7 @@ summary.analyze does the numbers; plots/orbit_figures.py draws them. Times in 1/
 import os
 
 from bim_capsule.io.atomic import write_json_atomic
-
-TRAJECTORY = "trajectory.h5"
+from bim_capsule.io.trajectory import TRAJECTORY
 
 
 def load_run(run_dir):
