@@ -91,13 +91,45 @@ def test_velocity_jacobian_matches_finite_differences_of_the_velocity():
     assert rel < 0.05
 
 
+def test_jacobian_from_a_rotated_mobility_is_the_jacobian_of_the_rotated_capsule():
+    """The co-rotation the integrator relies on: D(Rx) = P D(x) Pᵀ (P = blockdiag(R)), so J assembled
+    from the rotated mobility and the force Jacobians at Rx is velocity_jacobian at Rx, apart from
+    ∇u∞ (not rotated: the flow is fixed in the lab); a mobility left unrotated is far off."""
+    from scipy.spatial.transform import Rotation
+    from bim_capsule.dynamics.jacobian import (assemble_jacobian, distance_coloring, force_jacobian,
+                                               velocity_jacobian)
+    from bim_capsule.dynamics.model import CapsuleModel
+    from bim_capsule.io.config import parse_config
+    cfg = parse_config({"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": 1},
+                        "membrane": {"Ca": 0.12}})
+    model = CapsuleModel.from_config(cfg)
+    rng = np.random.default_rng(5)
+    x = model.rest.x * [1.02, 0.99, 0.99] + 1e-3 * rng.standard_normal(model.rest.x.shape)
+    R = Rotation.from_rotvec([0.3, -0.5, 0.8]).as_matrix()
+    xr = x @ R.T
+    n = len(x)
+    colors, support = distance_coloring(model.faces, n)
+    K = force_jacobian(model.membrane.local_force_parts, xr, colors, support)
+    D = model.disturbance_matrix(x)
+    D_rot = np.einsum("ac,icjd,bd->iajb", R, D.reshape(n, 3, n, 3), R).reshape(3 * n, 3 * n)
+    J = velocity_jacobian(model, xr, colors, support)
+    scale = np.abs(J).max()
+    print("rotated", np.abs(assemble_jacobian(model, xr, D_rot, *K) - J).max() / scale, "unrotated", np.abs(assemble_jacobian(model, xr, D, *K) - J).max() / scale)
+    assert np.abs(assemble_jacobian(model, xr, D_rot, *K) - J).max() < 1e-10 * scale
+    assert np.abs(assemble_jacobian(model, xr, D, *K) - J).max() > 1e-2 * scale
+
+
 def test_dense_times_sparse_is_the_product():
     import scipy.sparse as sp
     from bim_capsule.dynamics.jacobian import dense_times_sparse
     rng = np.random.default_rng(3)
-    D = rng.normal(size=(30, 40))
-    K = sp.random(40, 25, density=0.2, random_state=4, format="csr")
-    np.testing.assert_allclose(dense_times_sparse(D, K), D @ K.toarray(), rtol=1e-14, atol=1e-14)
+    from bim_capsule.dynamics.jacobian import ROW_BLOCK
+    for rows in (30, 2 * ROW_BLOCK + 22):                   # one block; three, the last one short
+        D = rng.normal(size=(rows, 40))
+        K = sp.random(40, 25, density=0.2, random_state=4, format="csr")
+        P = dense_times_sparse(D, K)
+        assert P.flags.c_contiguous
+        np.testing.assert_allclose(P, D @ K.toarray(), rtol=1e-14, atol=1e-14)
 
 
 def _stiff_linear(n=240, seed=3):
@@ -192,3 +224,48 @@ def test_states_dense_output_does_not_overshoot_a_damped_stiff_mode():
     from bim_capsule.io.config import parse_config
     with pytest.raises(ValueError, match=r"run.dense_output must be one of \('auto', 'hermite', 'states'\)"):
         parse_config({"capsule": {"level": 1}, "run": {"dense_output": "linear"}})
+
+
+def test_step_growth_is_capped_by_max_growth():
+    """h grows by at most max_growth per accepted step (the default 4 lets this problem grow faster)."""
+    L = np.array([[-1.0, 0.0], [0.0, -1e4]])
+    g = lambda x: (L @ x.ravel() + np.array([0.0, 1e4]))[None]   # noqa: E731
+    ratios = {}
+    for growth in (4.0, 1.5):
+        s = RosenbrockW(g, lambda x: L, rtol=1e-6, atol=1e-9, dt0=1e-5, dt_max=1.0, t_stop=5.0,
+                        max_growth=growth)
+        s.start(0.0, np.array([[1.0, 0.0]]))
+        hs = []
+        while s.t < 5.0:
+            t0, *_ = s.step()
+            hs.append(s.t - t0)
+        ratios[growth] = max(b / a for a, b in zip(hs[:-2], hs[1:-1]))   # the last step meets t_stop
+        np.testing.assert_allclose(s.x[0], [np.exp(-5.0), 1.0], rtol=1e-4)
+    assert ratios[1.5] <= 1.5 + 1e-12 < ratios[4.0]
+    with pytest.raises(ValueError, match="max_growth"):
+        RosenbrockW(g, lambda x: L, max_growth=1.0)
+
+
+@pytest.mark.parametrize("cut", [0.2, 0.5])
+def test_a_trial_stage_outside_the_domain_cuts_the_step_by_domain_cut(cut):
+    """A velocity that raises one of reject_on at a trial stage: the step is rejected, counted as
+    leaving the domain, and retried with domain_cut × h."""
+    class Outside(Exception):
+        pass
+
+    calls = {"n": 0}
+
+    def v(x):
+        calls["n"] += 1
+        if calls["n"] == 3:                 # the second stage of the first step
+            raise Outside
+        return -x
+
+    s = RosenbrockW(v, lambda x: -np.eye(2), dt0=0.1, reject_on=(Outside,), domain_cut=cut,
+                    jac_every=1)
+    s.start(0.0, np.array([[1.0, 2.0]]))
+    t0, *_ = s.step()
+    assert s.counters["rejected"] == s.counters["rejected_domain"] == 1
+    assert s.t - t0 == pytest.approx(cut * 0.1, rel=1e-12)
+    with pytest.raises(ValueError, match="domain_cut"):
+        RosenbrockW(v, lambda x: -np.eye(2), domain_cut=1.0)

@@ -13,7 +13,8 @@ edges apart can be perturbed together.
 """
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from scipy.linalg.blas import dgemm
+from numba import njit, prange
 
 from ..geometry.metrics import cross_matrices
 from ..geometry.topology import edges
@@ -122,25 +123,45 @@ def rigid_mode_projector(x, w):
     return U.reshape(3 * n, 6), V.reshape(6, 3 * n)
 
 
-@njit(cache=True)
-def _dense_times_csr_t(DT, indptr, indices, data, ncols):
-    """(D K)ᵀ for dense D (given as DT = Dᵀ, C-contiguous) and CSR K with ``ncols`` columns:
-    row c of the result is Σ_{(r, c) ∈ K} K_rc · DT[r] (contiguous AXPYs: O(N·nnz))."""
-    out = np.zeros((ncols, DT.shape[1]))
-    for r in range(indptr.shape[0] - 1):
-        for k in range(indptr[r], indptr[r + 1]):
-            c = indices[k]
-            v = data[k]
-            for j in range(DT.shape[1]):
-                out[c, j] += v * DT[r, j]
+#: rows of D per block of dense_times_sparse: a block of Dᵀ and its product (N × ROW_BLOCK each, 4 MB
+#: at level 4) stay in cache while every nonzero of K passes over them
+ROW_BLOCK = 64
+
+
+@njit(cache=True, parallel=True)
+def _dense_times_csr(D, indptr, indices, data, ncols, block):
+    """D K (C-contiguous) for dense D (n × m) and CSR K (m × ncols): per block of ``block`` rows of D,
+    row c of (D K)ᵀ is Σ_{(r, c) ∈ K} K_rc · (row r of Dᵀ), contiguous AXPYs of length ``block`` on a
+    block that stays in cache; blocks in parallel. Each entry sums its terms in CSR order."""
+    n, m = D.shape
+    nblocks = (n + block - 1) // block
+    out = np.empty((n, ncols))
+    for ib in prange(nblocks):
+        i0 = ib * block
+        b = min(n, i0 + block) - i0
+        DT = np.empty((m, b))
+        for i in range(b):
+            for r in range(m):
+                DT[r, i] = D[i0 + i, r]
+        acc = np.zeros((ncols, b))
+        for r in range(m):
+            for k in range(indptr[r], indptr[r + 1]):
+                c = indices[k]
+                v = data[k]
+                for j in range(b):
+                    acc[c, j] += v * DT[r, j]
+        for i in range(b):
+            for c in range(ncols):
+                out[i0 + i, c] = acc[c, i]
     return out
 
 
 def dense_times_sparse(D, K):
-    """D · K (dense) for dense D (n × m) and sparse K (m × p)."""
+    """D · K (dense, C-contiguous) for dense D (n × m) and sparse K (m × p); O(n·nnz(K))."""
     K = sp.csr_matrix(K)
-    return _dense_times_csr_t(np.ascontiguousarray(D.T), K.indptr.astype(np.int64),
-                              K.indices.astype(np.int64), K.data.astype(np.float64), K.shape[1]).T
+    return _dense_times_csr(np.ascontiguousarray(D, dtype=np.float64), K.indptr.astype(np.int64),
+                            K.indices.astype(np.int64), K.data.astype(np.float64), K.shape[1],
+                            ROW_BLOCK)
 
 
 def velocity_jacobian(model, x, colors, support, scheme=None):
@@ -148,17 +169,27 @@ def velocity_jacobian(model, x, colors, support, scheme=None):
 
     ``scheme``: regular quadrature rules of the mobility D (single_layer.mobility_matrix; the
     implicit integrator passes the cheaper JACOBIAN_SCHEME: J is an approximation anyway)."""
+    K_in, K_b = force_jacobian(model.membrane.local_force_parts, x, colors, support)
+    return assemble_jacobian(model, x, model.disturbance_matrix(x, scheme=scheme), K_in, K_b)
+
+
+def assemble_jacobian(model, x, D, K_in, K_b):
+    """J = ∇u∞ ⊗ I + D·(K_in + (I − Π) K_b) (dense 3N × 3N) from the disturbance mobility D
+    (3N × 3N, (c γ̇) per force unit: model.disturbance_matrix) and the sparse in-plane and bending
+    force Jacobians at x (force_jacobian of membrane.local_force_parts); Π is the bending
+    balance's rigid-mode projector at x, where the membrane applies the balance."""
     from ..stokes.shear_flow import GRADIENT as SHEAR_GRADIENT
     n = len(x)
     mem = model.membrane
-    K_in, K_b = force_jacobian(mem.local_force_parts, x, colors, support)
-    D = model.disturbance_matrix(x, scheme=scheme)
     J = dense_times_sparse(D, K_in + K_b)             # D·K with K sparse: O(N·nnz), not O(N³)
     if mem.balance_bending and mem.params.kappa_b > 0:
         from ..geometry.curvature import mixed_voronoi_areas
         U, V = rigid_mode_projector(x, mixed_voronoi_areas(x, model.faces))
-        J -= (D @ U) @ (K_b.T @ V.T).T                # D (I − Π) K_b, Π = U V
-    J = np.ascontiguousarray(J)
+        # D (I − Π) K_b, Π = U V: J −= (D U)(K_bᵀ Vᵀ)ᵀ as a rank-6 update in place (no N² temporary)
+        Jt = dgemm(-1.0, np.asarray(K_b.T @ V.T), D @ U, beta=1.0, c=J.T, trans_b=True,
+                   overwrite_c=True)
+        if not np.shares_memory(Jt, J):
+            J = np.ascontiguousarray(Jt.T)
     idx = np.arange(n)
     for a in range(3):
         for b in range(3):

@@ -113,4 +113,5 @@ class CapsuleModel:
         ``scheme``: the mobility's regular rules (single_layer.mobility_matrix)."""
         from ..geometry.metrics import nodal_areas
         M = mobility_matrix(x, self.faces, scheme=scheme)
-        return M / (self.Ca * np.repeat(nodal_areas(x, self.faces), 3))[None, :]
+        M /= (self.Ca * np.repeat(nodal_areas(x, self.faces), 3))[None, :]     # in place: 72 N² bytes
+        return M

@@ -64,9 +64,11 @@ class RosenbrockW:
     velocity : (N, 3) → (N, 3);  jacobian : (N, 3) → dense (3N, 3N) ∂u/∂x (approximation)
     rtol, atol : error tolerances (mixed, RMS norm);  dt0, dt_max : first and largest step (1/γ̇)
     t_stop : the integrator never steps past t_stop;  jac_every : steps between Jacobian rebuilds
+    max_growth : the largest factor by which h grows after an accepted step
+    domain_cut : the step's factor after a trial stage left the model's domain or was not finite
     reject_on : exception types that velocity may raise at a trial stage whose geometry is outside
         the model's domain (e.g. membrane.DegenerateGeometry): the step is then rejected and
-        retried with h/5, as for a non-finite error estimate
+        retried with domain_cut × h, as for a non-finite error estimate
     lu_precision : "double", or "mixed" (single-precision LU, every solve refined in double
         precision, see the module docstring)
     """
@@ -74,7 +76,8 @@ class RosenbrockW:
 
     def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0),
-                 near_plan=None, plan_rebuild=0.1, reject_on=(), lu_precision="double"):
+                 near_plan=None, plan_rebuild=0.1, reject_on=(), lu_precision="double", domain_cut=0.2,
+                 max_growth=4.0):
         if lu_precision not in ("double", "mixed"):
             raise ValueError(f"lu_precision must be 'double' or 'mixed', got {lu_precision!r}")
         self.velocity, self.jacobian = velocity, jacobian
@@ -82,6 +85,12 @@ class RosenbrockW:
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
         self.jac_every = int(jac_every)
+        self.max_growth = float(max_growth)
+        if not self.max_growth > 1.0:
+            raise ValueError(f"max_growth must be > 1, got {max_growth!r}")
+        self.domain_cut = float(domain_cut)
+        if not 0.0 < self.domain_cut < 1.0:
+            raise ValueError(f"domain_cut must be in (0, 1), got {domain_cut!r}")
         self.filter_error = bool(filter_error)
         self.keep_h = keep_h
         self.near_plan = near_plan if plan_rebuild > 0 else None
@@ -169,12 +178,16 @@ class RosenbrockW:
             return sla.lu_solve(lu, b, check_finite=False)
         x = sla.lu_solve(lu, b.astype(np.float32), check_finite=False).astype(np.float64)
         for _ in range(REFINE_MAX):
-            r = b - (x - GAMMA * self._lu_h * (self.J @ x))     # residual in double precision
+            r = b - (x - GAMMA * self._lu_h * self._jmul(x))    # residual in double precision
             dx = sla.lu_solve(lu, r.astype(np.float32), check_finite=False)
             x += dx
             if np.abs(dx).max() <= REFINE_TOL * np.abs(x).max():
                 break
         return x
+
+    def _jmul(self, v):
+        """J v in the body frame of the Jacobian's build (v (3N,))."""
+        return self.J @ v
 
     def _attempt(self, h):
         shape = self.x.shape
@@ -194,7 +207,7 @@ class RosenbrockW:
                     fi = self._f(yi.reshape(shape)).ravel()
                 except self.reject_on:          # the trial stage left the model's domain: reject
                     return self.x, np.inf
-            rhs = fi + h * to_lab(self.J @ to_body(sum(G[i, j] * k[j] for j in range(i)))) if i else fi
+            rhs = fi + h * to_lab(self._jmul(to_body(sum(G[i, j] * k[j] for j in range(i))))) if i else fi
             k.append(to_lab(self._solve(lu, to_body(rhs))))
         y1 = y0 + h * sum(B[i] * k[i] for i in range(4))
         err = h * sum((B[i] - B_HAT[i]) * k[i] for i in range(4))
@@ -215,16 +228,16 @@ class RosenbrockW:
             x1, e = self._attempt(h)
             ok = np.isfinite(e) and e <= 1.0
             domain = not np.isfinite(e)         # a trial stage left the model's domain, or NaN
-            fac = 0.9 * (e if e > 0 else 1e-10) ** (-1.0 / (ORDER_EMBEDDED + 1)) if np.isfinite(e) else 0.2
+            fac = 0.9 * (e if e > 0 else 1e-10) ** (-1.0 / (ORDER_EMBEDDED + 1)) if np.isfinite(e) else self.domain_cut
             if ok:
                 try:
                     u1 = self._f(x1)
                     break
                 except self.reject_on:          # the new state left the model's domain: reject
-                    fac, domain = 0.2, True
+                    fac, domain = self.domain_cut, True
             self.counters["rejected"] += 1
             self.counters["rejected_domain"] += domain
-            self.h = h * min(1.0, max(0.2, fac))
+            self.h = h * min(1.0, max(min(0.2, self.domain_cut), fac))
             if self.jac_age > 0:
                 self._new_jacobian()
         t0, x0, u0 = self.t, self.x, self.u
@@ -234,7 +247,7 @@ class RosenbrockW:
         self.jac_age += 1
         # keep h (and the LU factors) for modest proposed growth
         if not self.keep_h[0] <= fac <= self.keep_h[1] or h < self.h:
-            self.h = h * min(4.0, max(0.2, fac))
+            self.h = h * min(self.max_growth, max(0.2, fac))
         if self.jac_age >= self.jac_every:
             self._new_jacobian()
         return t0, x0, u0, self.t, self.x, self.u
