@@ -17,13 +17,12 @@ import argparse
 import json
 import os
 import resource
-import subprocess
 import sys
 import time
 
 import numpy as np
 
-from tree_worker import run_in_tree
+from tree_worker import ensure_old_tree, run_in_tree
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -57,12 +56,6 @@ def worker(level, repeat):
                 bim_capsule=os.path.dirname(bim_capsule.__file__))
 
 
-def ensure_worktree(path, commit):
-    if not os.path.isdir(path):
-        subprocess.run(["git", "-C", ROOT, "worktree", "add", "--detach", path, commit], check=True)
-    return path
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--levels", type=int, nargs="+", default=[2, 3, 4])
@@ -80,7 +73,7 @@ def main():
     if a.rounds < 1 or a.repeat < 1 or a.threads < 1 or any(lv < 1 or lv > 5 for lv in a.levels):
         ap.error("--rounds, --repeat and --threads must be ≥ 1, --levels in 1 … 5")
     os.environ["BENCH_BLAS_THREADS"] = str(a.threads)
-    trees = {"old": ensure_worktree(a.old, a.old_commit), "new": ROOT}
+    trees = {"old": ensure_old_tree(a.old, a.old_commit), "new": os.path.realpath(ROOT)}
     load = os.getloadavg()
     print(f"old: {a.old} ({a.old_commit}); new: {ROOT}; threads {a.threads}; "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}", flush=True)

@@ -27,13 +27,12 @@ atol rtol/100, new code, fresh near-field rules), and between old and new.
 import argparse
 import json
 import os
-import subprocess
 import tempfile
 import time
 
 import numpy as np
 
-from tree_worker import run_in_tree
+from tree_worker import ensure_old_tree, run_in_tree
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 THREADS = None          # --threads: NUMBA_NUM_THREADS of the workers
@@ -131,16 +130,6 @@ def worker_stiff(level, t_end, out, rtol=None):
 
 def run_worker(tree, args, out):
     return run_in_tree(tree, __file__, ["--out", out] + args, THREADS)
-
-
-def ensure_old_tree(path, commit):
-    if not os.path.isdir(path):
-        subprocess.run(["git", "-C", ROOT, "worktree", "add", "--detach", path, commit], check=True)
-    head = subprocess.run(["git", "-C", path, "rev-parse", "HEAD"], capture_output=True,
-                          text=True, check=True).stdout.strip()
-    if not head.startswith(commit):
-        raise RuntimeError(f"{path} is at {head[:10]}, not {commit}")
-    return os.path.realpath(path)
 
 
 def main(argv=None):

@@ -1,6 +1,7 @@
 """Run a benchmark script's worker in another source tree (an old commit's worktree, say).
 
     run_in_tree(tree, script, args, threads=None) → the JSON object the worker printed last
+    ensure_old_tree(path, commit) → the worktree of an old commit, made if missing
 
 The worker runs `python SCRIPT --worker ARGS` in a subprocess whose PYTHONPATH is the tree, so
 that it imports that tree's bim_capsule; it must print a JSON line with a "bim_capsule" key (the
@@ -26,3 +27,18 @@ def run_in_tree(tree, script, args, threads=None):
     if not res["bim_capsule"].startswith(os.path.realpath(tree)):
         raise RuntimeError(f"worker in {tree} imported {res['bim_capsule']}")
     return res
+
+
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def ensure_old_tree(path, commit):
+    """The git worktree of ``commit`` at ``path`` (made with `git worktree add --detach` if missing;
+    RuntimeError if it is at another commit); returns its real path."""
+    if not os.path.isdir(path):
+        subprocess.run(["git", "-C", _ROOT, "worktree", "add", "--detach", path, commit], check=True)
+    head = subprocess.run(["git", "-C", path, "rev-parse", "HEAD"], capture_output=True,
+                          text=True, check=True).stdout.strip()
+    if not head.startswith(commit):
+        raise RuntimeError(f"{path} is at {head[:10]}, not {commit}")
+    return os.path.realpath(path)
