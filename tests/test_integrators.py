@@ -164,6 +164,64 @@ def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
     assert err(unrefined) > 1e-8 and err(sol["mixed"]) < 1e-10
 
 
+def test_mixed_precision_solve_of_a_right_hand_side_beyond_single_precision_is_nan_and_quiet():
+    """A stage right-hand side beyond float32 (a trial stage far outside the domain, seen at level
+    4) would overflow in the cast: the mixed solve returns NaN, without warnings, so that the step
+    is rejected as one that left the domain; the double solve of the same b stays finite."""
+    import warnings
+    L, g, x0 = _stiff_linear()
+    b = np.random.default_rng(1).normal(size=len(L))
+    b[3] = 1e35
+    sol = {}
+    for p in ("double", "mixed"):
+        s = RosenbrockW(g, lambda x: L, lu_precision=p)
+        s.start(0.0, x0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            sol[p] = s._solve(s._lu(0.2), b)
+    assert np.all(np.isfinite(sol["double"])) and np.all(np.isnan(sol["mixed"]))
+    b[3] = 1e20                                  # large but within single precision: solved
+    for p in ("double", "mixed"):
+        s = RosenbrockW(g, lambda x: L, lu_precision=p)
+        s.start(0.0, x0)
+        sol[p] = s._solve(s._lu(0.2), b)
+    assert np.abs(sol["mixed"] - sol["double"]).max() <= 1e-8 * np.abs(sol["double"]).max()  # refined
+
+
+def test_threaded_lu_solves_the_same_systems_and_bad_thread_counts_are_refused(monkeypatch):
+    """lu_threads = 2 factorises with two BLAS threads (threadpoolctl) and solves the same systems
+    to round-off as one thread, double and mixed; the LU threads come back to the caller's after
+    the factorisation; thread counts that are not whole numbers ≥ 1 are refused by name."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+    L, g, x0 = _stiff_linear()
+    b = np.random.default_rng(2).normal(size=len(L))
+    for p in ("double", "mixed"):
+        sol = []
+        for n in (1, 2):
+            s = RosenbrockW(g, lambda x: L, lu_precision=p, lu_threads=n)
+            s.start(0.0, x0)
+            with threadpool_limits(limits=1, user_api="blas"):
+                sol.append(s._solve(s._lu(0.2), b))
+                assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
+        assert np.abs(sol[1] - sol[0]).max() <= 1e-12 * np.abs(sol[0]).max()
+    import bim_capsule.dynamics.rosenbrock as rb
+    seen, lu_factor = [], rb.sla.lu_factor
+
+    def recording(*a, **k):                       # the BLAS threads while the LU runs
+        seen.append(max(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"))
+        return lu_factor(*a, **k)
+    monkeypatch.setattr(rb.sla, "lu_factor", recording)
+    for n in (1, 2):
+        s = RosenbrockW(g, lambda x: L, lu_threads=n)
+        s.start(0.0, x0)
+        with threadpool_limits(limits=1, user_api="blas"):
+            s._lu(0.3)
+    assert seen[-1] == 2 and seen[-2] == 1
+    for bad in (0, 1.5, -2, "two", None):
+        with pytest.raises(ValueError, match="lu_threads"):
+            RosenbrockW(g, lambda x: L, lu_threads=bad)
+
+
 def test_mixed_precision_lu_integrates_the_same_steps_to_round_off():
     """Fixed steps of ROS34PW2 (stages, J terms, filtered error estimate) with the mixed-precision
     solves give the double-precision states and error estimates to round-off: ≤ 1e-9 relative

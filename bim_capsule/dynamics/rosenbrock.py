@@ -35,6 +35,7 @@ resumed run uses the same plans.
 """
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 from ..io.config import RunParams
 
@@ -53,9 +54,15 @@ B_HAT = np.array([3.7810903145819369e-01, -9.6042292212423178e-02, 0.5, 2.179332
 ORDER_EMBEDDED = 2
 #: "auto" precision of the LU: mixed from this many nodes on (level 4 icospheres: 2562)
 MIXED_LU_NODES = 2000
+#: threaded LU: from THREADED_LU_NODES nodes on (levels ≥ 3) the LU of I − γhJ runs on the run's numba threads
+#: (make_implicit_stepper); the rest of a run keeps BLAS on one thread (dynamics/simulation.py)
+THREADED_LU_NODES = 600
 #: mixed-precision solves: refine until the correction is ≤ REFINE_TOL of the solution (its error is
 #: then ≈ REFINE_TOL × ε_single κ(I − γhJ) or less), at most REFINE_MAX times
 REFINE_TOL, REFINE_MAX = 1e-5, 3
+#: the largest |b| a single-precision solve takes (below float32's overflow, 3.4e38, with room for
+#: the solve's growth); a larger right-hand side makes the solve NaN, so the step is rejected
+SINGLE_MAX = 1e30
 
 
 class RosenbrockW:
@@ -71,17 +78,25 @@ class RosenbrockW:
         retried with domain_cut × h, as for a non-finite error estimate
     lu_precision : "double", or "mixed" (single-precision LU, every solve refined in double
         precision, see the module docstring)
+    lu_threads : BLAS threads of the LU factorisation (≥ 1; the solves keep the caller's)
     """
     name = "implicit"
 
     def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0),
                  near_plan=None, plan_rebuild=0.1, reject_on=(), lu_precision="double", domain_cut=0.2,
-                 max_growth=4.0):
+                 max_growth=4.0, lu_threads=1):
         if lu_precision not in ("double", "mixed"):
             raise ValueError(f"lu_precision must be 'double' or 'mixed', got {lu_precision!r}")
         self.velocity, self.jacobian = velocity, jacobian
         self.mixed = lu_precision == "mixed"
+        try:
+            ok = float(lu_threads) == int(lu_threads) and 1 <= int(lu_threads) <= 1024
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ValueError(f"lu_threads must be a whole number in [1, 1024], got {lu_threads!r}")
+        self.lu_threads = int(lu_threads)
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
         self.jac_every = int(jac_every)
@@ -165,7 +180,11 @@ class RosenbrockW:
             # W = I − γhJ, in single precision straight from J when mixed (no double temporary)
             W = np.multiply(self.J, -GAMMA * h, dtype=np.float32 if self.mixed else np.float64)
             W[np.diag_indices(n)] += 1.0
-            self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+            if self.lu_threads > 1:
+                with threadpool_limits(limits=self.lu_threads, user_api="blas"):
+                    self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+            else:
+                self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
             self._lu_h = h
             self.counters["factorizations"] += 1
         return self._lu_factors
@@ -176,13 +195,16 @@ class RosenbrockW:
         REFINE_TOL of the solution (at most REFINE_MAX times; once on capsule Jacobians)."""
         if not self.mixed:
             return sla.lu_solve(lu, b, check_finite=False)
-        x = sla.lu_solve(lu, b.astype(np.float32), check_finite=False).astype(np.float64)
-        for _ in range(REFINE_MAX):
-            r = b - (x - GAMMA * self._lu_h * self._jmul(x))    # residual in double precision
-            dx = sla.lu_solve(lu, r.astype(np.float32), check_finite=False)
-            x += dx
-            if np.abs(dx).max() <= REFINE_TOL * np.abs(x).max():
-                break
+        if not np.abs(b).max() < SINGLE_MAX:     # beyond single precision (or not finite): a
+            return np.full_like(b, np.nan)      # trial stage far outside the domain; rejected
+        with np.errstate(over="ignore", invalid="ignore"):     # a solve that overflows: NaN, rejected
+            x = sla.lu_solve(lu, b.astype(np.float32), check_finite=False).astype(np.float64)
+            for _ in range(REFINE_MAX):
+                r = b - (x - GAMMA * self._lu_h * self._jmul(x))    # residual in double precision
+                dx = sla.lu_solve(lu, r.astype(np.float32), check_finite=False)
+                x += dx
+                if not np.abs(dx).max() > REFINE_TOL * np.abs(x).max():   # converged, or NaN
+                    break
         return x
 
     def _jmul(self, v):
@@ -274,7 +296,15 @@ def make_implicit_stepper(cfg, model):
                        dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end, jac_every=cfg.run.jacobian_every,
                        near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild,
                        reject_on=(DegenerateGeometry,),
-                       lu_precision=resolve_lu_precision(cfg.run.lu_precision, n))
+                       lu_precision=resolve_lu_precision(cfg.run.lu_precision, n),
+                       lu_threads=resolve_lu_threads(n))
+
+
+def resolve_lu_threads(n_nodes):
+    """BLAS threads of the LU for a mesh of n_nodes nodes: the run's numba threads from
+    THREADED_LU_NODES nodes on (where the O(N³) LU is seconds), else 1."""
+    import numba
+    return numba.get_num_threads() if n_nodes >= THREADED_LU_NODES else 1
 
 
 def resolve_lu_precision(setting, n_nodes):
