@@ -244,7 +244,9 @@ POLICIES = {"25": (25, 4.0, 0.2, None),         # the defaults
             "g2": (25, 2.0, 0.2, None),         # h grows at most 2× per step (not 4×)
             "g15": (25, 1.5, 0.2, None),
             "cut5": (25, 4.0, 0.5, None),       # h × 0.5 (not 0.2) after a trial stage left the domain
-            "1cut5": (1, 4.0, 0.5, None)}   # force Jacobians every step, solves iterated on the old LU
+            "1cut5": (1, 4.0, 0.5, None),
+            "Krej": (25, 4.0, 0.2, "reuseD")}   # run.mobility_every = 25: a rebuild after a rejection keeps
+                                                # the rotated mobility of the last full build (≤ 25 steps old)   # force Jacobians every step, solves iterated on the old LU
 
 
 def configure(st, model, policy, tip_radius=0.1):
@@ -255,6 +257,9 @@ def configure(st, model, policy, tip_radius=0.1):
         return None
     if refresh in ("iterate", "gmres"):
         return RefreshedSolve(st, model, krylov=refresh == "gmres")
+    if refresh == "reuseD":                   # the solver's own (RosenbrockW.mobility_every)
+        st.mobility_every, st.jacobian.keep_mobility = 25, True
+        return None
     return ForceRefresh(st, model, tip_nodes(model.rest, tip_radius) if refresh == "tips" else None)
 
 
@@ -287,7 +292,7 @@ def run_row(level, scheme, t_end, policy, samples, tip_radius=0.1):
     wall = time.perf_counter() - t0
     c = st.stats()
     return {"level": level, "scheme": scheme, "policy": policy, "steps": c["steps"],
-            "refreshes": refresh.refreshes if refresh else 0,
+            "refreshes": refresh.refreshes if refresh else c.get("jacobians_partial", 0),
             "iter": (f"{refresh.iterations / max(refresh.solves, 1):.2f} iterations per solve, "
                      f"{refresh.unconverged} unconverged" if isinstance(refresh, RefreshedSolve) else None),
             "tip_nodes": int(refresh.cols.sum() // 3) if refresh is not None and refresh.cols is not None else 0,
@@ -345,7 +350,9 @@ def main():
                          "build (rotated) and new force Jacobians, all or the tip nodes' rows (ForceRefresh; "
                          "diagnostic), Kit / Kgm: the same force Jacobians used by iterating the solves on the old "
                          "LU (RefreshedSolve, a prototype); g2 / g15: h grows at most 2× / 1.5× per step; "
-                         "cut5: h × 0.5 after a trial stage left the domain")
+                         "cut5: h × 0.5 after a trial stage left the domain; Krej: run.mobility_every = 25, a "
+                         "rebuild after a rejection keeps the rotated mobility of the last full one (≤ 25 "
+                         "steps old) and takes new force Jacobians ('K only' counts those)")
     ap.add_argument("--tip-radius", type=float, default=0.1,
                     help="tipK: nodes within this distance of a tip at rest (c, default 0.1)")
     ap.add_argument("--samples", type=int, default=10, help="times at which the local velocity is measured")

@@ -117,6 +117,16 @@ def test_jacobian_from_a_rotated_mobility_is_the_jacobian_of_the_rotated_capsule
     print("rotated", np.abs(assemble_jacobian(model, xr, D_rot, *K) - J).max() / scale, "unrotated", np.abs(assemble_jacobian(model, xr, D, *K) - J).max() / scale)
     assert np.abs(assemble_jacobian(model, xr, D_rot, *K) - J).max() < 1e-10 * scale
     assert np.abs(assemble_jacobian(model, xr, D, *K) - J).max() > 1e-2 * scale
+    # the integrator's form: rotate_blocks is that rotation, CapsuleJacobian.partial uses it
+    from bim_capsule.dynamics.jacobian import CapsuleJacobian, rotate_blocks
+    assert np.abs(rotate_blocks(D, R) - D_rot).max() < 1e-14 * np.abs(D).max()
+    jac = CapsuleJacobian(model, colors, support, keep_mobility=True)
+    assert not jac.has_mobility()
+    J_x = jac(x)
+    assert np.array_equal(J_x, velocity_jacobian(model, x, colors, support))   # a full build: the same J
+    assert jac.has_mobility() and np.array_equal(jac.xD, x)
+    assert np.abs(jac.partial(xr) - J).max() < 1e-10 * scale
+    assert not CapsuleJacobian(model, colors, support).state()              # keeps nothing unless asked
 
 
 def test_dense_times_sparse_is_the_product():

@@ -135,6 +135,39 @@ def test_the_jacobian_interval_is_used_checked_and_may_change_on_resume(tmp_path
             RunParams(jacobian_every=bad)
 
 
+def test_mobility_reuse_after_rejections_keeps_the_run_and_resumes_exactly(tmp_path):
+    """run.mobility_every: a rebuild after a rejected step re-assembles J from the last full build's
+    mobility (rotated with the body) and new force Jacobians: partial builds are counted, only after
+    rejections; the trajectory is the default's within the tolerance; a run killed after partial
+    builds resumes to the same trajectory bitwise (the kept mobility is in the checkpoint); bad
+    values name the key."""
+    cfg = parse_config({"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": 2},
+                        "membrane": {"Ca": 0.12, "kappa_b": 0.04},
+                        "initial": {"alpha": 0.0, "beta": math.pi / 6},
+                        "run": {"t_end": 5.0, "output_every": 0.05, "snapshot_every": 2.5}})
+    default = simulate(cfg)
+    reuse_cfg = cfg.with_run(mobility_every=25, checkpoint_every=1e-9)     # checkpoint every step
+    KilledModel.calls_left = 10 ** 9
+    reuse = simulate(reuse_cfg, model=KilledModel.from_config(reuse_cfg))
+    calls = 10 ** 9 - KilledModel.calls_left
+    a, d = reuse["attrs"], default["attrs"]
+    print({k: (d[k], a[k]) for k in a if k.startswith("stats_")})
+    assert d["stats_jacobians_partial"] == 0
+    assert a["stats_rejected"] > 0 and 0 < a["stats_jacobians_partial"] <= a["stats_rejected"]
+    assert a["stats_jacobians"] - a["stats_jacobians_partial"] < d["stats_jacobians"]
+    assert np.abs(reuse["p"] - default["p"]).max() < 1e-3                 # rtol 2.5e-5 over γ̇t 0 → 5
+    model = KilledModel.from_config(reuse_cfg)
+    KilledModel.calls_left = (9 * calls) // 10                             # killed late in the run
+    with pytest.raises(_Killed):
+        simulate(reuse_cfg, out_dir=tmp_path, model=model)
+    ck = read_trajectory(tmp_path / "trajectory.h5")["checkpoint"]
+    assert ck["count_jacobians_partial"] > 0 and "D" in ck and ck["D"].shape == (486, 486)
+    _assert_same(simulate(reuse_cfg, out_dir=tmp_path, resume=True), reuse)
+    for bad in (-1, 2.5, 20000):
+        with pytest.raises(ValueError, match="run.mobility_every"):
+            RunParams(mobility_every=bad)
+
+
 def test_resume_rejects_a_different_configuration(tmp_path):
     cfg = small_config()
     simulate(cfg.with_run(t_end=0.01), out_dir=tmp_path)

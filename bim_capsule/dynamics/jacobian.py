@@ -173,6 +173,58 @@ def velocity_jacobian(model, x, colors, support, scheme=None):
     return assemble_jacobian(model, x, model.disturbance_matrix(x, scheme=scheme), K_in, K_b)
 
 
+def rotate_blocks(D, R):
+    """P D Pᵀ for P = blockdiag(R, …, R): every 3×3 block D_ij → R D_ij Rᵀ (D (3N, 3N), R (3, 3)
+    a rotation); a new array. The mobility of a capsule turned rigidly by R (a rigid turn maps
+    the single-layer operator this way), from D at the old orientation."""
+    n = D.shape[0] // 3
+    A = np.matmul(R, D.reshape(n, 3, 3 * n))                  # R D_i· per block row
+    return (A.reshape(-1, 3) @ R.T).reshape(3 * n, 3 * n)     # · Rᵀ per block column
+
+
+class CapsuleJacobian:
+    """The implicit integrator's Jacobian of a CapsuleModel: ``J(x)`` builds it in full
+    (velocity_jacobian); with ``keep_mobility`` it keeps the mobility D of that build, so that
+    ``J.partial(x)`` re-assembles J at x from D rotated with the body (rotate_blocks, the best-fit
+    rotation since the build) and new force Jacobians: the part of an old J that goes stale first
+    (README "Time integration"), without the mobility, most of a build at levels 3–4."""
+
+    def __init__(self, model, colors, support, scheme=None, keep_mobility=False):
+        self.model, self.colors, self.support, self.scheme = model, colors, support, scheme
+        self.keep_mobility = bool(keep_mobility)
+        self.D = self.xD = None
+
+    def _forces(self, x):
+        return force_jacobian(self.model.membrane.local_force_parts, x, self.colors, self.support)
+
+    def __call__(self, x):
+        """J at x (dense 3N × 3N), built in full."""
+        K_in, K_b = self._forces(x)
+        D = self.model.disturbance_matrix(x, scheme=self.scheme)
+        if self.keep_mobility:
+            self.D, self.xD = D, np.array(x, dtype=float)
+        return assemble_jacobian(self.model, x, D, K_in, K_b)
+
+    def has_mobility(self):
+        """Is there a kept mobility for ``partial``?"""
+        return self.D is not None
+
+    def partial(self, x):
+        """J at x from the kept mobility (rotated with the body) and new force Jacobians."""
+        from .rosenbrock import best_rotation
+        D = rotate_blocks(self.D, best_rotation(self.xD, x))
+        return assemble_jacobian(self.model, x, D, *self._forces(x))
+
+    def state(self):
+        """The kept mobility and the positions it was built at (for an exact resume), or {}."""
+        return {} if self.D is None else {"D": self.D, "xD": self.xD}
+
+    def restore(self, s):
+        """Take a state() back; without "D" the next build is in full."""
+        self.D = np.array(s["D"]) if "D" in s else None
+        self.xD = np.array(s["xD"]) if "D" in s else None
+
+
 def assemble_jacobian(model, x, D, K_in, K_b):
     """J = ∇u∞ ⊗ I + D·(K_in + (I − Π) K_b) (dense 3N × 3N) from the disturbance mobility D
     (3N × 3N, (c γ̇) per force unit: model.disturbance_matrix) and the sparse in-plane and bending

@@ -28,6 +28,11 @@ the same W-method to round-off. Without the refinement the single-precision erro
 relative at level 2, growing with the condition number of I − γhJ) would make the stages
 inconsistent with the J of their right-hand sides.
 
+Kept mobility (``mobility_every`` > 0, with a jacobian.CapsuleJacobian): a rebuild after a rejected
+step takes new force Jacobians but the mobility of the last full build, rotated with the body
+(``jacobian.partial``), while that build is fewer than mobility_every accepted steps old; the kept
+mobility is part of the state, so a resumed run is exact.
+
 Near-field plan (``near_plan``: an object with anchor(x) and distortion(x), the CapsuleModel): the
 single layer's near-field rules are built at an anchor x_P and reused; at the start of a step the
 plan is rebuilt at the current x when distortion(x) > plan_rebuild. x_P is part of the state, so a
@@ -79,13 +84,16 @@ class RosenbrockW:
     lu_precision : "double", or "mixed" (single-precision LU, every solve refined in double
         precision, see the module docstring)
     lu_threads : BLAS threads of the LU factorisation (≥ 1; the solves keep the caller's)
+    mobility_every : a rebuild after a rejected step calls ``jacobian.partial(x)`` (the mobility of
+        the last full build, rotated, with new force Jacobians: jacobian.CapsuleJacobian) while
+        that full build is fewer than mobility_every accepted steps old; 0: every build is full
     """
     name = "implicit"
 
     def __init__(self, velocity, jacobian, rtol=RunParams.rtol, atol=RunParams.atol, dt0=1e-3, dt_max=0.5,
                  t_stop=np.inf, jac_every=25, filter_error=True, keep_h=(0.9, 2.0),
                  near_plan=None, plan_rebuild=0.1, reject_on=(), lu_precision="double", domain_cut=0.2,
-                 max_growth=4.0, lu_threads=1):
+                 max_growth=4.0, lu_threads=1, mobility_every=0):
         if lu_precision not in ("double", "mixed"):
             raise ValueError(f"lu_precision must be 'double' or 'mixed', got {lu_precision!r}")
         self.velocity, self.jacobian = velocity, jacobian
@@ -97,6 +105,13 @@ class RosenbrockW:
         if not ok:
             raise ValueError(f"lu_threads must be a whole number in [1, 1024], got {lu_threads!r}")
         self.lu_threads = int(lu_threads)
+        if not (isinstance(mobility_every, (int, np.integer)) and 0 <= mobility_every <= 10000):
+            raise ValueError(f"mobility_every must be a whole number in [0, 10000], got {mobility_every!r}")
+        if mobility_every and not hasattr(jacobian, "partial"):
+            raise ValueError("mobility_every > 0 needs a jacobian with partial(x) and has_mobility() "
+                             "(jacobian.CapsuleJacobian)")
+        self.mobility_every = int(mobility_every)
+        self.mobility_age = 0                   # accepted steps since the last full build
         self.rtol, self.atol, self.dt_max, self.t_stop = float(rtol), float(atol), float(dt_max), float(t_stop)
         self.h = float(dt0)
         self.jac_every = int(jac_every)
@@ -114,8 +129,9 @@ class RosenbrockW:
         self.xP = None
         # rejected_domain: the rejected steps (of "rejected") whose trial stage or new state left the
         # model's domain (reject_on) or was not finite, rather than failing the error test
+        # jacobians_partial: the builds (of "jacobians") from a kept mobility (mobility_every)
         self.counters = {"steps": 0, "rejected": 0, "rejected_domain": 0, "evaluations": 0, "jacobians": 0,
-                         "factorizations": 0, "plans": 0}
+                         "jacobians_partial": 0, "factorizations": 0, "plans": 0}
 
     # --- state -------------------------------------------------------------------------------
     def start(self, t, x):
@@ -131,6 +147,9 @@ class RosenbrockW:
              "jac_age": self.jac_age}
         if self.xP is not None:
             s["xP"] = self.xP
+        if self.mobility_every:
+            s["mobility_age"] = self.mobility_age
+            s.update(self.jacobian.state())     # the kept mobility "D" and its positions "xD"
         s.update({f"count_{k}": v for k, v in self.counters.items()})
         return s
 
@@ -144,6 +163,9 @@ class RosenbrockW:
         if self.near_plan is not None:          # the plan the stored run used (x_P), else x
             self.xP = np.array(s["xP"] if "xP" in s else s["x"])
             self.near_plan.anchor(self.xP)
+        if self.mobility_every:                 # without "D" (a restart file's): the next build is full
+            self.jacobian.restore(s)
+            self.mobility_age = int(s.get("mobility_age", 0))
         if "J" in s:
             self.J, self.xJ = np.array(s["J"]), np.array(s["xJ"])
         else:
@@ -167,8 +189,14 @@ class RosenbrockW:
             self.near_plan.anchor(self.xP)
             self.counters["plans"] += 1
 
-    def _new_jacobian(self):
-        self.J = self.jacobian(self.x)
+    def _new_jacobian(self, after_rejection=False):
+        if (after_rejection and self.mobility_every and self.mobility_age < self.mobility_every
+                and self.jacobian.has_mobility()):
+            self.J = self.jacobian.partial(self.x)           # kept mobility, new ∂F/∂x
+            self.counters["jacobians_partial"] += 1
+        else:
+            self.J = self.jacobian(self.x)
+            self.mobility_age = 0
         self.xJ = self.x.copy()
         self.counters["jacobians"] += 1
         self.jac_age = 0
@@ -261,12 +289,13 @@ class RosenbrockW:
             self.counters["rejected_domain"] += domain
             self.h = h * min(1.0, max(min(0.2, self.domain_cut), fac))
             if self.jac_age > 0:
-                self._new_jacobian()
+                self._new_jacobian(after_rejection=True)
         t0, x0, u0 = self.t, self.x, self.u
         self.t = self.t + h if self.t + h < self.t_stop else self.t_stop
         self.x, self.u = x1, u1
         self.counters["steps"] += 1
         self.jac_age += 1
+        self.mobility_age += 1
         # keep h (and the LU factors) for modest proposed growth
         if not self.keep_h[0] <= fac <= self.keep_h[1] or h < self.h:
             self.h = h * min(self.max_growth, max(0.2, fac))
@@ -286,18 +315,19 @@ def best_rotation(a, b):
 def make_implicit_stepper(cfg, model):
     """The RosenbrockW stepper of a RunConfig for a CapsuleModel, with the coloured FD Jacobian."""
     from ..membrane import DegenerateGeometry
-    from .jacobian import distance_coloring, velocity_jacobian
+    from .jacobian import CapsuleJacobian, distance_coloring
     n = len(model.rest.x)
     colors, support = distance_coloring(model.faces, n)
     from ..stokes.single_layer import JACOBIAN_SCHEME
     scheme = JACOBIAN_SCHEME if cfg.run.jacobian_quadrature == "cheap" else None
-    return RosenbrockW(model.velocity, lambda x: velocity_jacobian(model, x, colors, support, scheme),
+    jacobian = CapsuleJacobian(model, colors, support, scheme, keep_mobility=cfg.run.mobility_every > 0)
+    return RosenbrockW(model.velocity, jacobian,
                        rtol=cfg.run.rtol, atol=cfg.run.atol, dt0=min(1e-2, cfg.run.dt_max),
                        dt_max=cfg.run.dt_max, t_stop=cfg.run.t_end, jac_every=cfg.run.jacobian_every,
                        near_plan=_ModelPlan(model), plan_rebuild=cfg.run.near_plan_rebuild,
                        reject_on=(DegenerateGeometry,),
                        lu_precision=resolve_lu_precision(cfg.run.lu_precision, n),
-                       lu_threads=resolve_lu_threads(n))
+                       lu_threads=resolve_lu_threads(n), mobility_every=cfg.run.mobility_every)
 
 
 def resolve_lu_threads(n_nodes):

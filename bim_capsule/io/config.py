@@ -78,6 +78,12 @@ class RunParams:
                        4.4× the γ̇t per hour, README "Time integration") and costs more than it
                        saves elsewhere (Meyer's at level 4: 0.4×; levels 2–3). W-methods keep their order with any J, so it
                        changes the steps only within the tolerance and may change on resume
+    mobility_every   : implicit scheme: a Jacobian rebuild after a rejected step keeps the mobility D
+                       of the last full build (rotated with the body) and takes only new force
+                       Jacobians ∂F/∂x — the stale part of an old J — while that full build is fewer
+                       than mobility_every accepted steps old; 0 (the default) builds every J in full.
+                       The mobility is most of a build at levels 3–4 (README "Time integration").
+                       Changes the steps only within the tolerance and may change on resume
     lu_precision     : implicit scheme: precision of the LU of I − γhJ: "double", "mixed" (single-
                        precision LU, every solve refined in double: the same solves to ≲ 1e-10
                        relative, half the LU time; dynamics/rosenbrock.py) or "auto" (the
@@ -106,6 +112,7 @@ class RunParams:
     near_plan_rebuild: float = 0.1
     jacobian_quadrature: str = "full"
     jacobian_every: int = 25
+    mobility_every: int = 0
     lu_precision: str = "auto"
     dense_output: str = "states"
 
@@ -130,6 +137,11 @@ class RunParams:
             raise ValueError(f"run.jacobian_every must be a whole number of steps in [1, 10000], "
                              f"got {self.jacobian_every!r}")
         object.__setattr__(self, "jacobian_every", int(self.jacobian_every))
+        _check_range("run.mobility_every", self.mobility_every, 0, 10000)
+        if self.mobility_every != int(self.mobility_every):
+            raise ValueError(f"run.mobility_every must be a whole number of steps in [0, 10000], "
+                             f"got {self.mobility_every!r}")
+        object.__setattr__(self, "mobility_every", int(self.mobility_every))
         if self.jacobian_quadrature not in ("cheap", "full"):
             raise ValueError(f"run.jacobian_quadrature must be 'cheap' or 'full', "
                              f"got {self.jacobian_quadrature!r}")
@@ -302,7 +314,8 @@ def config_to_dict(cfg: RunConfig) -> dict:
 # the checkpoints, how the samples between the (identical) steps are interpolated, and how often
 # the implicit scheme rebuilds its approximate Jacobian (the same W-method at the same tolerance:
 # the steps differ only within it, as after a restart file's rebuilt Jacobian)
-RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every", "run.dense_output", "run.jacobian_every")
+RESUMABLE_KEYS = ("run.t_end", "run.checkpoint_every", "run.dense_output", "run.jacobian_every",
+                  "run.mobility_every")
 
 # defaults that have changed: "table.key" → the default before. A raw configuration recorded
 # by an older version (a study's case.json "config", which lists only what the study set) ran

@@ -33,7 +33,7 @@ import numpy as np
 from .atomic import atomic_path
 
 TRAJECTORY, RESTART = "trajectory.h5", "restart.h5"
-HEAVY_CHECKPOINT = ("J",)       # checkpoint keys left out of RESTART (rebuilt on resume)
+HEAVY_CHECKPOINT = ("J", "D")       # checkpoint keys left out of RESTART (rebuilt on resume)
 
 SERIES = ("t", "p", "n", "com", "volume", "area", "energy", "energy_inplane", "energy_bending",
           "edge_min", "edge_max")
