@@ -6,10 +6,13 @@ import os
 # machine, rtol 1e-4, near-field plan reused: 0.12–0.17 s at Skalak C = 1, ≈ 0.35 s at C = 50;
 # about 1.9× that with the plan rebuilt at every evaluation, the default of `capsule run`)
 COST_PER_UNIT = 0.25
-# cost of a γ̇t relative to level 2, measured (session 8, plan reused): level 3 ≈ 22× (3.8 s per γ̇t
-# against 0.17 s, curved-fit-sensitivity/level3 beside curved-fit), level 4 ≈ 560× (γ̇t 0 → 1.5 of the
-# headline case: the dense W's LU, N³, dominates); other levels: (nodes/162)², the dense N² sums
-LEVEL_FACTOR = {2: 1.0, 3: 22.0, 4: 560.0}
+# cost of a γ̇t relative to level 2, measured on the ladder study's runs (2026-12-20 … 12-24, one
+# case per core, rtol 1e-4, plan reused; results/ladder/CASE/case.json histories): level 3 / level 2
+# wall time per γ̇t 4.5–18 over its 7 pairs of cases (median 5.7; C = 1 Meyer 3.40 / 0.426 s = 8.0,
+# the energy scheme's C = 1 18); level 4: C1-L4-meyer 63–164 s per γ̇t (22–57 γ̇t per hour) against
+# 0.43 s at level 2, 150–390× (session 8's short windows from rest gave 22× and 560×); other levels:
+# (nodes/162)², the dense N² sums
+LEVEL_FACTOR = {2: 1.0, 3: 7.0, 4: 300.0}
 
 
 def _level_factor(level):
