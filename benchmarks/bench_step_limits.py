@@ -105,11 +105,11 @@ class ForceRefresh(_StepperHook):
         st = self.st
         if st.jac_age > 0:                    # not just rebuilt in full: re-assemble at st.x
             import scipy.sparse as sp
-            from bim_capsule.dynamics.jacobian import assemble_jacobian
+            from bim_capsule.dynamics.jacobian import assemble_jacobian, rotate_blocks
             from bim_capsule.dynamics.rosenbrock import best_rotation
             R = best_rotation(self.xD, st.x)
             n = len(st.x)
-            D = np.einsum("ac,icjd,bd->iajb", R, self.D.reshape(n, 3, n, 3), R).reshape(3 * n, 3 * n)
+            D = rotate_blocks(self.D, R)
             K = self._parts(st.x)
             if self.cols is not None:          # afresh only the rows of the tip nodes' forces
                 P = sp.kron(sp.identity(n), sp.csr_matrix(R), format="csr")

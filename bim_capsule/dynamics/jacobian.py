@@ -169,8 +169,7 @@ def velocity_jacobian(model, x, colors, support, scheme=None):
 
     ``scheme``: regular quadrature rules of the mobility D (single_layer.mobility_matrix; the
     implicit integrator passes the cheaper JACOBIAN_SCHEME: J is an approximation anyway)."""
-    K_in, K_b = force_jacobian(model.membrane.local_force_parts, x, colors, support)
-    return assemble_jacobian(model, x, model.disturbance_matrix(x, scheme=scheme), K_in, K_b)
+    return CapsuleJacobian(model, colors, support, scheme)(x)
 
 
 def rotate_blocks(D, R):

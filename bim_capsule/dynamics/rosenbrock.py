@@ -38,6 +38,8 @@ single layer's near-field rules are built at an anchor x_P and reused; at the st
 plan is rebuilt at the current x when distortion(x) > plan_rebuild. x_P is part of the state, so a
 resumed run uses the same plans.
 """
+from contextlib import nullcontext
+
 import numpy as np
 import scipy.linalg as sla
 from threadpoolctl import threadpool_limits
@@ -208,10 +210,9 @@ class RosenbrockW:
             # W = I − γhJ, in single precision straight from J when mixed (no double temporary)
             W = np.multiply(self.J, -GAMMA * h, dtype=np.float32 if self.mixed else np.float64)
             W[np.diag_indices(n)] += 1.0
-            if self.lu_threads > 1:
-                with threadpool_limits(limits=self.lu_threads, user_api="blas"):
-                    self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
-            else:
+            # the run's threads for the LU alone (no threadpoolctl call on small meshes' one thread)
+            with (threadpool_limits(limits=self.lu_threads, user_api="blas") if self.lu_threads > 1
+                  else nullcontext()):
                 self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
             self._lu_h = h
             self.counters["factorizations"] += 1
