@@ -227,6 +227,37 @@ class RefreshedSolve(_StepperHook):
         return y + c @ Z[:j + 1]
 
 
+class NearMobility(_StepperHook):
+    """A diagnostic Jacobian policy (a prototype, not the solver's): every full build keeps only the
+    near field of the mobility, the 3×3 blocks D_ij of node pairs closer than ``radius`` mean edge
+    lengths at the build's positions (the rest zero), J = ∇u∞ + D_near·(K_in + (I − Π)K_b). Such a J
+    is sparse; if the step counts stay those of the full J, the stiff modes are local enough for a
+    sparse W (no dense mobility, no dense LU). Here the sparse J is still factorised densely: the
+    step counts are the question, not the time. ``fill`` records the kept fraction of the blocks."""
+
+    def __init__(self, stepper, model, radius):
+        super().__init__(stepper, model)
+        from bim_capsule.geometry.topology import edges
+        e = edges(model.faces)
+        x = model.rest.x
+        self.h = float(np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1).mean())
+        self.radius = radius
+        self.fill = []
+
+    def step(self):
+        return self._step()
+
+    def _full(self, x):
+        from bim_capsule.dynamics.jacobian import assemble_jacobian
+        n = len(x)
+        D = self.model.disturbance_matrix(x)
+        far = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2) >= self.radius * self.h
+        self.fill.append(1.0 - far.mean())
+        D = D.reshape(n, 3, n, 3)
+        D[far[:, None, :, None].repeat(3, 1).repeat(3, 3)] = 0.0
+        return assemble_jacobian(self.model, x, D.reshape(3 * n, 3 * n), *self._parts(x))
+
+
 def tip_nodes(rest, radius):
     """Nodes of the rest shape within ``radius`` (c) of either tip."""
     d = np.linalg.norm(rest.x[:, None, :] - rest.x[np.asarray(rest.tips)][None, :, :], axis=2)
@@ -245,8 +276,11 @@ POLICIES = {"25": (25, 4.0, 0.2, None),         # the defaults
             "g15": (25, 1.5, 0.2, None),
             "cut5": (25, 4.0, 0.5, None),       # h × 0.5 (not 0.2) after a trial stage left the domain
             "1cut5": (1, 4.0, 0.5, None),
-            "Krej": (25, 4.0, 0.2, "reuseD")}   # run.mobility_every = 25: a rebuild after a rejection keeps
-                                                # the rotated mobility of the last full build (≤ 25 steps old)   # force Jacobians every step, solves iterated on the old LU
+            "Krej": (25, 4.0, 0.2, "reuseD"),   # run.mobility_every = 25: a rebuild after a rejection keeps the
+                                                # rotated mobility of the last full build (≤ 25 steps old)
+            "near2": (25, 4.0, 0.2, 2.0),       # J from the mobility's near field only (NearMobility):
+            "near4": (25, 4.0, 0.2, 4.0),       # node pairs closer than 2, 4, 8 mean edge lengths
+            "near8": (25, 4.0, 0.2, 8.0)}
 
 
 def configure(st, model, policy, tip_radius=0.1):
@@ -255,6 +289,8 @@ def configure(st, model, policy, tip_radius=0.1):
     st.jac_every, st.max_growth, st.domain_cut = every, growth, cut
     if refresh is None:
         return None
+    if isinstance(refresh, float):
+        return NearMobility(st, model, refresh)
     if refresh in ("iterate", "gmres"):
         return RefreshedSolve(st, model, krylov=refresh == "gmres")
     if refresh == "reuseD":                   # the solver's own (RosenbrockW.mobility_every)
@@ -295,6 +331,7 @@ def run_row(level, scheme, t_end, policy, samples, tip_radius=0.1):
             "refreshes": refresh.refreshes if refresh else c.get("jacobians_partial", 0),
             "iter": (f"{refresh.iterations / max(refresh.solves, 1):.2f} iterations per solve, "
                      f"{refresh.unconverged} unconverged" if isinstance(refresh, RefreshedSolve) else None),
+            "fill": float(np.mean(refresh.fill)) if isinstance(refresh, NearMobility) else None,
             "tip_nodes": int(refresh.cols.sum() // 3) if refresh is not None and refresh.cols is not None else 0,
             "per_t": c["steps"] / t_end, "rej_err": c["rejected"] - c["rejected_domain"],
             "rej_dom": c["rejected_domain"], "jac": c["jacobians"], "lu": c["factorizations"],
@@ -385,7 +422,8 @@ def main():
                     r = rows[-1]
                     print(f"  done: level {level} {scheme} J policy {policy}: {r['wall']:.0f} s"
                           + (f" ({r['tip_nodes']} tip nodes)" if r["tip_nodes"] else "")
-                          + (f" ({r['iter']})" if r.get("iter") else ""), flush=True)
+                          + (f" ({r['iter']})" if r.get("iter") else "")
+                          + (f" (mobility blocks kept: {r['fill']:.3f})" if r.get("fill") else ""), flush=True)
     print(f"\nγ̇t 0 → {a.t:g}, ladder C = 1 case, one thread")
     print(f"{'level':>5} {'scheme':>7} {'J':>5} {'steps':>6} {'/γ̇t':>6} {'rej err':>7} {'rej dom':>7} "
           f"{'Js':>5} {'K only':>6} {'LUs':>5} {'h med':>8} {'wall s':>7} {'max|u_loc|':>10} {'/median':>8} {'tip dist':>8}")

@@ -229,6 +229,38 @@ def test_window_verdict_counts_the_errors_of_each_change():
     assert window_verdict([2.0, 2.01], [None, None], [2, 3]) == "undecided: last change 0.5 %, no error"
 
 
+def test_the_ladder_counts_the_run_to_run_spread_where_repeats_give_one():
+    """A level-2 → 3 change of 0.48 in C_eff is 7σ of the runs' own errors but 1.6σ once the
+    run-to-run spread of level 2's repeats (0.21, taken alike at level 3) is in the errors: the
+    verdict is then "undecided", as in the Findings' mesh row; a folded value and a quantity
+    without a spread keep their own errors."""
+    from comparisons.study.findings import physics_key
+    from comparisons.study.ladder import with_spread
+    from comparisons.study.verdict import verdict_lines
+    par = dict(C=50.0, shape="curved", r_p=4.8, K=0.36, Ca=0.12, orbit_class="kayaking")
+    mk = lambda lv, **s: (SimpleNamespace(name=f"L{lv}", overrides={"capsule.level": lv}),   # noqa: E731
+                          dict(par, level=lv, **s), {})
+    rows = [mk(2, C_eff=0.969, C_eff_se=0.0045, l_eff=3.51, l_eff_se=0.0064),
+            mk(3, C_eff=1.448, C_eff_se=0.069, l_eff=3.18, l_eff_se=0.071)]
+    spreads = {physics_key(rows[0][1]): {"sd": 0.21, "by_key": {"C_eff": 0.21}}}
+    g = [(lv, c, s) for lv, (c, s, _) in zip((2, 3), rows)]
+    vals, ses, sds, folded = with_spread(g, "C_eff", spreads)
+    assert sds == [0.21, 0.21] and ses[0] == pytest.approx(np.hypot(0.0045, 0.21), rel=1e-12)
+    assert ses[1] == pytest.approx(np.hypot(0.069, 0.21), rel=1e-12) and folded == [False, False]
+    assert with_spread(g, "l_eff", spreads)[1:3] == ([0.0064, 0.071], [None, None])
+    assert with_spread(g, "C_eff", None)[1] == [0.0045, 0.069]
+    text = "\n".join(ladder_lines(rows, spreads=spreads))
+    assert "| C_eff | 0.969 ± 0.0045 (± 0.21 runs) | 1.448 ± 0.069 (± 0.21 runs*) | +1.6 |" in text
+    assert "| ℓ_eff | 3.51 ± 0.0064 | 3.18 ± 0.071 | -4.6 |" in text          # no spread for ℓ_eff
+    row = lambda sp: next(l for l in verdict_lines(rows, None, (), spreads=sp) if l.startswith("| all"))  # noqa: E731
+    assert "| not by level 3: last change 33 % (6.9σ) |" in row(None)
+    assert "| undecided: last change 33 % ± 21 % |" in row(spreads)
+    # a folded (plane-crossing) value takes no spread of the unfolded C_eff
+    rows[1][1].pop("C_eff")
+    rows[1][1].update(C_eff_folded=1.4, C_eff_folded_se=0.1)
+    assert with_spread(g, "C_eff", spreads)[1:4] == ([np.hypot(0.0045, 0.21), 0.1], [0.21, None], [False, True])
+
+
 def test_class_verdict():
     from comparisons.study.verdict import class_verdict
     assert class_verdict([(2, "kayaking"), (3, "kayaking")]) == "kayaking from level 2"

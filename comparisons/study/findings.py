@@ -23,6 +23,8 @@ LONG_WINDOW = 500.0           # a window starting at or after this γ̇t is a lo
 N_FIXED_DEG = 10.0            # n "stays fixed" when it never turns further than this from its start
 REPEAT_DEG = 2.0              # starts whose α and β differ by at most this are repeats of one start
 MIN_REPEATS = 3               # distinct runs of one start needed for a run-to-run spread
+#: long-window quantities whose run-to-run spread run_to_run gives (its "by_key")
+SPREAD_KEYS = ("C_eff", "l_eff", "dtheta_plus_rel", "dtheta_minus_rel", "C_b_mean")
 NEAR_TUMBLING_CB = 0.9        # a straight capsule whose window-mean C_b is at least this is near in-plane tumbling
 
 
@@ -58,7 +60,14 @@ def case_records(entries):
 
 
 def _physics_key(r):
-    return (r["C"], r["shape"], r["r_p"], r["K"], r["Ca"], r["level"], r["bending"])
+    return physics_key(r["s"])
+
+
+def physics_key(s):
+    """The physical parameters of an analysis dict s, mesh level and bending scheme included: the
+    key of run_to_run's spreads."""
+    return (s.get("C"), s.get("shape"), s.get("r_p"), s.get("K"), s.get("Ca"), s.get("level"),
+            s.get("bending_scheme", "meyer"))
 
 
 def run_to_run(recs):
@@ -69,8 +78,9 @@ def run_to_run(recs):
     parameters (numerics variants included; copies and runs with the same signature counted once),
     the largest set of starts within REPEAT_DEG of one case's start with at least MIN_REPEATS
     distinct runs gives the sample standard deviation of their C_eff ("sd") and of their ℓ_eff
-    ("sd_l", None unless every one has an ℓ_eff). Returns {physics key: {"sd", "sd_l", "n",
-    "cases"}}; parameters without such a set are absent."""
+    ("sd_l", None unless every one has an ℓ_eff), and "by_key": that of each of SPREAD_KEYS that
+    every one of them has. Returns {physics key: {"sd", "sd_l", "by_key", "n", "cases"}};
+    parameters without such a set are absent."""
     tol = math.radians(REPEAT_DEG)
     groups = {}
     for r in recs:
@@ -91,8 +101,13 @@ def run_to_run(recs):
                 best = list(distinct.values())
         if len(best) >= MIN_REPEATS:
             ls = [v[1] for _, v in best]
+            by_key = {}
+            for k in SPREAD_KEYS:
+                xs = [value_se(r["s"], k)[0] for r, _ in best]
+                if None not in xs:
+                    by_key[k] = statistics.stdev(xs)
             out[key] = {"sd": statistics.stdev([v[0] for _, v in best]),
-                        "sd_l": None if None in ls else statistics.stdev(ls),
+                        "sd_l": None if None in ls else statistics.stdev(ls), "by_key": by_key,
                         "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
     return out
 

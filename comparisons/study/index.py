@@ -5,9 +5,9 @@ from bim_capsule.io.atomic import write_text_atomic
 
 from .findings import C_VALUES, case_records, findings_lines
 from .plots import plot_findings_maps
-from .report import map_lines, study_progress, study_rows
-from .spec import StudyError, default_studies_dir, list_study_ids, load_study
-from .state import case_wall_s, read_json
+from .report import load_entries, map_lines, study_progress
+from .spec import StudyError, default_studies_dir
+from .state import case_wall_s
 from .tables import (RESULT_HEAD, SE_NOTE, fmt_wall, pending_status, result_cells, sensitivity_table,
                      summary_table, total_wall_s)
 
@@ -76,11 +76,7 @@ def write_index(results_dir="results", studies_dir=None):
     studies_dir = studies_dir or default_studies_dir()
     if not studies_dir:
         raise StudyError("no studies/ folder found (give --studies DIR)")
-    entries = []
-    for sid in list_study_ids(studies_dir):
-        study = load_study(sid, studies_dir)
-        doc = read_json(os.path.join(results_dir, study.name, "study.json"))
-        entries.append((study, study_rows(study, results_dir), doc))
+    entries = load_entries(results_dir, studies_dir)
     os.makedirs(results_dir, exist_ok=True)
     recs = case_records(entries)
     for axis, other in (("Ca", "K"), ("K", "Ca")):

@@ -2,6 +2,7 @@
 
     ladder_groups(rows, axis)        cases alike in every override but the refinement axis
     sequence(values, ratio)          differences, observed order, Richardson estimate, verdicts
+    with_spread(g, key, spreads)     values and errors per level, the run-to-run spread included
     ladder_lines(rows, axis)         the report section: one table per group of cases
 
 A level is one icosphere subdivision: the edge length halves, so the refinement ratio is 2.
@@ -14,6 +15,12 @@ analysis; the statistical error of a finite window, not the discretisation error
     q_∞ = q_4 + d_3 / (2^p − 1)                             Richardson estimate (its ± by sampling the
                                                             q_L within their errors)
 
+Where repeats of one start at a level's physical parameters give a run-to-run spread of C_eff,
+ℓ_eff, Δθ±/θ̄ or C_b (findings.run_to_run: runs that differ only in numerics or by a start ≤ 2° away, in any study),
+that spread is part of σ_L, in quadrature, as in the Findings' mesh comparison: a level without
+repeats is taken to scatter as the nearest level with them does. One run's sub-window error alone
+understates how far another run of the same case lands.
+
 The reference for "converged to 5 %" is q_∞ when there is one, else the finest level's value; a
 level is converged when |q_L − q_ref| ≤ 5 % of |q_ref| and the finest difference is resolved or
 itself within 5 %. Level 2's distance from the reference is also given in units of its own σ.
@@ -23,7 +30,7 @@ import math
 
 import numpy as np
 
-from .findings import value_or_folded as value
+from .findings import physics_key, value_or_folded as value
 
 REL_TOL = 0.05                # "converged to 5 %"
 Z_RESOLVED = 2.0              # a difference is resolved beyond this many standard errors
@@ -53,6 +60,29 @@ def ladder_groups(rows, axis="capsule.level"):
             label = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in key) or "all"
             out[label] = sorted(g, key=lambda t: t[0])
     return out
+
+
+def own_spread(spreads, s, key):
+    """The run-to-run spread of quantity key at the physical parameters of analysis s, or None."""
+    return (((spreads or {}).get(physics_key(s)) or {}).get("by_key") or {}).get(key)
+
+
+def with_spread(g, key, spreads=None):
+    """(vals, ses, sds, folded) per level of a group g [(level, case, analysis)] for quantity key:
+    ses the sub-window standard errors with the run-to-run spread sds in quadrature where
+    ``spreads`` ({findings.physics_key: run_to_run entry}) has one for a level's parameters (C_eff,
+    ℓ_eff, Δθ±/θ̄, C_b: findings.SPREAD_KEYS; not folded); a level without one takes the nearest level's, and sds is all None when no
+    level has one (then ses are the sub-window errors)."""
+    vs = [value(s, key) for _, _, s in g]
+    vals, ses, folded = [v for v, _, _ in vs], [e for _, e, _ in vs], [f for _, _, f in vs]
+    own = [None if f else own_spread(spreads, s, key) for (_, _, s), f in zip(g, folded)]
+    have = [i for i, d in enumerate(own) if d is not None]
+    if not have:
+        return vals, ses, [None] * len(g), folded
+    sds = [None if f else (d if d is not None else own[min(have, key=lambda j: abs(j - i))])
+           for i, (d, f) in enumerate(zip(own, folded))]
+    ses = [e if e is None or d is None else math.hypot(e, d) for e, d in zip(ses, sds)]
+    return vals, ses, sds, folded
 
 
 def sequence(vals, ses, ratio=RATIO, seed=0):
@@ -116,11 +146,19 @@ def _pm(v, se, spec=".4g"):
     return f"{v:{spec}}" + ("" if se is None else f" ± {se:.2g}")
 
 
-def ladder_lines(rows, axis="capsule.level"):
+def spread_cell(v, e, sd, own, folded):
+    """A level's cell: value ± sub-window s.e., the run-to-run spread beside it ("*": the nearest
+    level's, this one has no repeats)."""
+    return (_pm(v, e) + (" (folded)" if folded else "")
+            + ("" if sd is None or v is None else f" (± {sd:.2g} runs{'' if own else '*'})"))
+
+
+def ladder_lines(rows, axis="capsule.level", spreads=None):
     """Markdown lines of the mesh-convergence section: per group of cases, one row per quantity
     with its value ± s.e. at each level, the differences in standard errors, the observed order
     and Richardson estimate, level 2's distance from the reference in its own σ, and from which
-    level on the quantity is within 5 %."""
+    level on the quantity is within 5 %. spreads: {findings.physics_key: run_to_run entry} (the
+    run-to-run spreads of every study's repeats), counted in the errors (with_spread)."""
     groups = ladder_groups(rows, axis)
     if not groups:
         return ["No group of cases analysed at two or more levels yet.", ""]
@@ -132,7 +170,9 @@ def ladder_lines(rows, axis="capsule.level"):
          f"which every finer one is within {REL_TOL:.0%} of the reference (a finest level counts only "
          f"when its own last change is within {REL_TOL:.0%}), central values only — the verdict section "
          f"below also counts the errors; \"L2 off by\" level 2's distance from the reference in units "
-         f"of level 2's own standard error.", ""]
+         f"of level 2's own standard error. \"(± s runs)\": the run-to-run spread of the quantity at "
+         f"that level's parameters (repeats of one start with other numerics, any study; \"*\" taken "
+         f"from the nearest level with repeats), in quadrature in every σ of that row.", ""]
     for label, g in groups.items():
         levels = [lv for lv, _, _ in g]
         classes = ", ".join(f"L{lv} {s.get('orbit_class') or s.get('orbit_type') or '?'}" for lv, _, s in g)
@@ -141,12 +181,13 @@ def ladder_lines(rows, axis="capsule.level"):
               + " | Δ/σ per level | p | q_∞ | reference | L2 off by | central 5 % from |",
               "|---" * (len(levels) + 7) + "|"]
         for key, name in QUANTITIES:
-            vs = [value(s, key) for _, _, s in g]
-            if all(v is None for v, _, _ in vs):
+            vals, ses, sds, folded = with_spread(g, key, spreads)
+            if all(v is None for v in vals):
                 continue
-            vals, ses = [v for v, _, _ in vs], [e for _, e, _ in vs]
             q = sequence(vals, ses)
-            cells = [_pm(v, e) + (" (folded)" if f else "") for v, e, f in vs]
+            own = [own_spread(spreads, s, key) for _, _, s in g]
+            cells = [spread_cell(v, value(s, key)[1], sd, o is not None, f)
+                     for (_, _, s), v, sd, o, f in zip(g, vals, sds, own, folded)]
             dz = ", ".join("–" if d is None or sd in (None, 0) else f"{d / sd:+.1f}" for d, sd, _ in q["diffs"])
             ref = q["ref"]
             l2 = next((i for i, lv in enumerate(levels) if lv == 2), None)

@@ -6,8 +6,10 @@ import os
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .early import FLOOR_FILE, early_lines, read_early, refresh_early
+from .findings import case_records, run_to_run
 from .ladder import REL_TOL, ladder_lines
 from .plots import study_figures
+from .spec import default_studies_dir, list_study_ids, load_study
 from .state import case_progress, case_wall_s, now_utc, read_json
 from .tables import (convergence_table, map_table, observations, pending_status, sensitivity_table,
                      summary_table, total_wall_s)
@@ -19,6 +21,25 @@ def study_rows(study, results_dir):
     base = os.path.join(results_dir, study.name)
     return [(c, read_json(os.path.join(base, c.name, "analysis.json")),
              read_json(os.path.join(base, c.name, "case.json"))) for c in study.cases]
+
+
+def load_entries(results_dir, studies_dir=None):
+    """[(study, study_rows, study.json or None)] for every study of studies_dir (default: the
+    project's studies/), as results/REPORT.md reads them; [] without a studies folder."""
+    studies_dir = studies_dir or default_studies_dir()
+    entries = []
+    for sid in (list_study_ids(studies_dir) if studies_dir else []):
+        study = load_study(sid, studies_dir)
+        entries.append((study, study_rows(study, results_dir),
+                        read_json(os.path.join(results_dir, study.name, "study.json"))))
+    return entries
+
+
+def run_spreads(study, results_dir, studies_dir=None):
+    """The run-to-run spreads (findings.run_to_run) over every study's cases, with this study's own
+    rows in place of any study of the same name: {findings.physics_key: entry}."""
+    entries = [e for e in load_entries(results_dir, studies_dir) if e[0].name != study.name]
+    return run_to_run(case_records(entries + [(study, study_rows(study, results_dir), None)]))
 
 
 def study_progress(study, results_dir, runs_dir=None):
@@ -67,10 +88,11 @@ def early_rows(study, results_dir):
 
 
 def render_study_report(study, rows, figures, command, wall_s=None, generated=None, early=None,
-                        progress=None):
+                        progress=None, spreads=None):
     """report.md of a study (markdown text); numbers from the analysis files (and, for the
     short-time convergence, the rows `early` of early_rows; the status of unfinished cases from
-    `progress`, study_progress), paths relative."""
+    `progress`, study_progress; a ladder's run-to-run spreads from `spreads`, run_spreads), paths
+    relative."""
     L = [f"# {study.title}", "", f"Study `{study.name}` ({os.path.basename(study.path)}). {study.description}", ""]
     if study.reproduces:
         L += [f"Reproduces: {study.reproduces}.", ""]
@@ -92,13 +114,13 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
         L += ["## Sensitivity", "", f"Each case against `{study.report.reference}`:", "",
               sensitivity_table(rows, study.report.reference), ""]
     if study.report.ladder:
-        L += ["## Mesh convergence", ""] + ladder_lines(rows, study.report.ladder)
+        L += ["## Mesh convergence", ""] + ladder_lines(rows, study.report.ladder, spreads)
     if study.report.ladder and study.report.early:
         L += ["## Short-time mesh convergence", ""] + early_lines(
             early or [(c, None, None) for c, _, _ in rows], study.report.early, study.report.ladder)
     if study.report.ladder:
         L += [f"## Verdict: converged to {REL_TOL:.0%}", ""] + verdict_lines(
-            rows, early, study.report.early, study.report.ladder)
+            rows, early, study.report.early, study.report.ladder, spreads)
     ct = convergence_table(rows)
     if ct:
         L += ["## Convergence of C_eff", "",
@@ -166,7 +188,9 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
     write_json_atomic(os.path.join(base, "study.json"), doc)
-    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early, progress=progress)
+    spreads = run_spreads(study, results_dir) if study.report.ladder else None
+    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early, progress=progress,
+                               spreads=spreads)
     path = os.path.join(base, "report.md")
     write_text_atomic(path, text)
     return path

@@ -22,8 +22,7 @@ converged only through a change that ends at it, so a ladder of two levels can a
 Pure functions of the analysis dictionaries and early arrays.
 """
 from .early import KEYS, P_MIN, early_table, floor_distance
-from .findings import value_or_folded as value
-from .ladder import REL_TOL, Z_RESOLVED, ladder_groups, sequence
+from .ladder import REL_TOL, Z_RESOLVED, ladder_groups, sequence, with_spread
 
 # long-window quantities with a relative verdict (key in analysis.json, label)
 WINDOW = (("C_eff", "C_eff"), ("l_eff", "ℓ_eff"), ("dtheta_plus_rel", "Δθ⁺/θ̄"),
@@ -117,12 +116,14 @@ def early_verdict(row, levels, floors=None):
     return f"not shown: changes {', '.join(f'{d:.2g}' for d in diffs)} do not shrink"
 
 
-def verdict_lines(rows, early, times, axis="capsule.level"):
+def verdict_lines(rows, early, times, axis="capsule.level", spreads=None):
     """Markdown lines of the verdict section. rows: [(case, analysis or None, info)]; early: [(case,
-    early dict or None, floor early dict or None)] or None; times: the short-time T values."""
+    early dict or None, floor early dict or None)] or None; times: the short-time T values;
+    spreads: the run-to-run spreads counted in the errors (ladder.with_spread)."""
     L = [f"Per group: the coarsest level from which each answer is shown to be within {REL_TOL:.0%} of "
          f"the finest (or extrapolated) one. Over the analysis window: every change from that level on, "
-         f"plus {Z_RESOLVED:g} of its standard errors (statistical), within {REL_TOL:.0%}; \"not by level "
+         f"plus {Z_RESOLVED:g} of its standard errors (statistical: sub-window, and the "
+         f"run-to-run spread where the mesh-convergence table gives one), within {REL_TOL:.0%}; \"not by level "
          f"N\" when the last change is resolved and larger, \"undecided\" when its error band is wider. "
          f"At short times (p, n unit vectors): the estimated distance E from the limit (previous section) "
          f"≤ {REL_TOL:g}; \"not shown\" when the changes do not shrink. Drift velocities and the trend of "
@@ -135,8 +136,8 @@ def verdict_lines(rows, early, times, axis="capsule.level"):
             levels = [lv for lv, _, _ in g]
             cells = []
             for key, _ in WINDOW:
-                vs = [value(s, key) for _, _, s in g]
-                cells.append(window_verdict([v for v, _, _ in vs], [e for _, e, _ in vs], levels))
+                vals, ses, _, _ = with_spread(g, key, spreads)
+                cells.append(window_verdict(vals, ses, levels))
             cls = class_verdict([(lv, s.get("orbit_class") or s.get("orbit_type") or "?") for lv, _, s in g])
             L.append(f"| {label} | {', '.join(map(str, levels))} | {cls} | " + " | ".join(cells) + " |")
         L.append("")
