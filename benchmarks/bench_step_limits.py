@@ -8,7 +8,8 @@ rtol 1e-4, atol 1e-6: studies/ladder.toml) from rest over γ̇t 0 → --t, per l
 with the Jacobian rebuilt every 25 steps (the default) and, with --fresh, every step, or with the
 policies named by --policies (POLICIES: also the force Jacobians alone afresh every step, all or the
 tips' (ForceRefresh, a diagnostic), or used in solves iterated on the old LU (RefreshedSolve, a
-prototype); a smaller growth of h per step; a milder cut of h after a trial stage left the domain). Printed per run: accepted steps and steps per γ̇t, rejected steps split into those that failed the error test
+prototype); a smaller growth of h per step; a milder cut of h after a trial stage left the domain;
+J from the mobility's near field only, cut sharply or tapered (NearMobility: would a sparse W do?)). Printed per run: accepted steps and steps per γ̇t, rejected steps split into those that failed the error test
 and those whose trial stage left the model's domain (the energy scheme's Voronoi area ≤ 0, or not
 finite: RosenbrockW's rejected_domain), Jacobian builds, LU factorisations, the median accepted
 step, wall time; and, at --samples times, the velocity's local part at the nodes,
@@ -235,8 +236,9 @@ class NearMobility(_StepperHook):
     sparse W (no dense mobility, no dense LU). Here the sparse J is still factorised densely: the
     step counts are the question, not the time. ``fill`` records the kept fraction of the blocks."""
 
-    def __init__(self, stepper, model, radius):
+    def __init__(self, stepper, model, radius, taper=False):
         super().__init__(stepper, model)
+        self.taper = taper
         from bim_capsule.geometry.topology import edges
         e = edges(model.faces)
         x = model.rest.x
@@ -251,11 +253,13 @@ class NearMobility(_StepperHook):
         from bim_capsule.dynamics.jacobian import assemble_jacobian
         n = len(x)
         D = self.model.disturbance_matrix(x)
-        far = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2) >= self.radius * self.h
-        self.fill.append(1.0 - far.mean())
-        D = D.reshape(n, 3, n, 3)
-        D[far[:, None, :, None].repeat(3, 1).repeat(3, 3)] = 0.0
-        return assemble_jacobian(self.model, x, D.reshape(3 * n, 3 * n), *self._parts(x))
+        r = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=2) / (self.radius * self.h)
+        self.fill.append(float((r < 1.0).mean()))
+        # the cut: sharp, or (taper) the Wendland C² function (1 − r)⁴(4r + 1), positive definite in
+        # 3-D, so that D ∘ taper keeps D's positivity (Schur product theorem)
+        w = (np.clip(1.0 - r, 0.0, None) ** 4 * (4.0 * r + 1.0)) if self.taper else (r < 1.0).astype(float)
+        D = (D.reshape(n, 3, n, 3) * w[:, None, :, None]).reshape(3 * n, 3 * n)
+        return assemble_jacobian(self.model, x, D, *self._parts(x))
 
 
 def tip_nodes(rest, radius):
@@ -279,8 +283,15 @@ POLICIES = {"25": (25, 4.0, 0.2, None),         # the defaults
             "Krej": (25, 4.0, 0.2, "reuseD"),   # run.mobility_every = 25: a rebuild after a rejection keeps the
                                                 # rotated mobility of the last full build (≤ 25 steps old)
             "near2": (25, 4.0, 0.2, 2.0),       # J from the mobility's near field only (NearMobility):
-            "near4": (25, 4.0, 0.2, 4.0),       # node pairs closer than 2, 4, 8 mean edge lengths
-            "near8": (25, 4.0, 0.2, 8.0)}
+            "near4": (25, 4.0, 0.2, 4.0),       # node pairs closer than 2, 4, 8, 16 mean edge lengths
+            "near8": (25, 4.0, 0.2, 8.0),
+            "near16": (25, 4.0, 0.2, 16.0),
+            "taper4": (25, 4.0, 0.2, -4.0),     # … the near field tapered smoothly to zero at 4, 8 edge lengths
+            "taper8": (25, 4.0, 0.2, -8.0),     # (a negative radius: NearMobility(taper=True))
+            "taper3": (25, 4.0, 0.2, -3.0),
+            "taper2": (25, 4.0, 0.2, -2.0),
+            "1taper4": (1, 4.0, 0.2, -4.0),     # … and rebuilt every step
+            "1taper2": (1, 4.0, 0.2, -2.0)}
 
 
 def configure(st, model, policy, tip_radius=0.1):
@@ -290,7 +301,7 @@ def configure(st, model, policy, tip_radius=0.1):
     if refresh is None:
         return None
     if isinstance(refresh, float):
-        return NearMobility(st, model, refresh)
+        return NearMobility(st, model, abs(refresh), taper=refresh < 0)
     if refresh in ("iterate", "gmres"):
         return RefreshedSolve(st, model, krylov=refresh == "gmres")
     if refresh == "reuseD":                   # the solver's own (RosenbrockW.mobility_every)
@@ -389,7 +400,9 @@ def main():
                          "LU (RefreshedSolve, a prototype); g2 / g15: h grows at most 2× / 1.5× per step; "
                          "cut5: h × 0.5 after a trial stage left the domain; Krej: run.mobility_every = 25, a "
                          "rebuild after a rejection keeps the rotated mobility of the last full one (≤ 25 "
-                         "steps old) and takes new force Jacobians ('K only' counts those)")
+                         "steps old) and takes new force Jacobians ('K only' counts those); nearR / taperR: J "
+                         "from the mobility's blocks within R mean edge lengths, cut sharply / tapered "
+                         "(Wendland), 1taperR: the same rebuilt every step (NearMobility)")
     ap.add_argument("--tip-radius", type=float, default=0.1,
                     help="tipK: nodes within this distance of a tip at rest (c, default 0.1)")
     ap.add_argument("--samples", type=int, default=10, help="times at which the local velocity is measured")
