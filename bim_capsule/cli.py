@@ -49,6 +49,8 @@ def _run(config_path, out, sets=(), resume=False, progress=None, force=False):
     problem = check_out_dir(out, config_path, resume)
     if problem:
         return fail(problem)
+    if progress is None and not sys.stderr.isatty():
+        progress = "lines"                  # in the background: a line per checkpoint, no bar
     t0 = time.perf_counter()
     try:
         traj = simulate(cfg, out_dir=out, resume=resume, progress=progress, force=force,
@@ -105,7 +107,8 @@ def register(sub):
                    help="replace the run the folder holds (kept until the new run's first "
                         "checkpoint); with --resume: continue a run that went unstable")
     r.add_argument("--progress", action="store_true", default=None,
-                   help="always show the progress bar (default: only on a terminal)")
+                   help="always show the progress bar (default: only on a terminal; otherwise a line "
+                        "per checkpoint on stdout: γ̇t reached, the rate, the time left)")
     r.set_defaults(func=_cmd_run)
     d = sub.add_parser("demo", help="a short demonstration run and its summary")
     d.add_argument("--config", default="examples/demo.toml", help="configuration (default examples/demo.toml)")

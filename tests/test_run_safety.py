@@ -193,6 +193,25 @@ def test_a_signal_writes_a_checkpoint_and_one_line(tmp_path, sig, status):
     assert not (tmp_path / "o" / ".lock").exists() and not temporaries(tmp_path / "o")
 
 
+def test_a_run_in_the_background_prints_a_line_per_checkpoint(tmp_path):
+    """No terminal, no bar: `capsule run` prints how far it is at each checkpoint (stdout), with its
+    rate and the time left; stderr stays free of it."""
+    from bim_capsule.dynamics.simulation import progress_line
+    assert progress_line(50.0, 100.0, 0.0, 3600.0) == ("checkpoint: γ̇t 50.00 of 100 (50.0 %), 50 γ̇t/h "
+                                                      "since γ̇t 0.00, about 1.0 h left")
+    assert progress_line(90.0, 100.0, 80.0, 360.0).endswith("100 γ̇t/h since γ̇t 80.00, about 6 min left")
+    assert progress_line(80.0, 100.0, 80.0, 0.0) == "checkpoint: γ̇t 80.00 of 100 (80.0 %)"
+    cfg = write_config(tmp_path, t_end=0.4, ck=1e-3)
+    p = cli("run", cfg, "--out", "o", cwd=tmp_path, wait=False)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    lines = [ln for ln in out.splitlines() if ln.startswith("checkpoint: ")]
+    assert len(lines) >= 2 and all(" of 0.4 (" in ln and "γ̇t/h since γ̇t 0.00" in ln for ln in lines)
+    t = [float(ln.split("γ̇t ")[1].split()[0]) for ln in lines]
+    assert t == sorted(t) and 0.0 < t[0] and t[-1] <= 0.4
+    assert "checkpoint:" not in err and "it/s" not in err and "γ̇t/s" not in err   # no tqdm bar either
+
+
 def test_a_signal_during_the_model_build_stops_before_the_first_step(tmp_path, monkeypatch):
     # numba compiles while the model is built; a Ctrl-C then waits for the next safe point
     from bim_capsule.dynamics.interrupt import RunInterrupted

@@ -198,7 +198,9 @@ def simulate(cfg: RunConfig, out_dir=None, resume=False, progress=None, model=No
                never shrink below the data); a folder with nothing to resume is a ValueError
     force    : without resume, replace the run out_dir holds (the old file stays until the new
                run's first checkpoint); with resume, continue a run that went unstable
-    progress : show a tqdm bar (None: only when stderr is a terminal)
+    progress : True: a tqdm bar; None: a bar only when stderr is a terminal; "lines": no bar, and
+               with out_dir a line per checkpoint on stdout (progress_line: for a run in the
+               background, `capsule run`'s default when stderr is not a terminal); False: neither
     command  : what to name in the folder's lock (shown to a refused second writer)
     log      : callable(str) for notices (default: print to stderr)
     The returned dict has, besides the file's keys, "interval": (γ̇t at the start of this call, at its end).
@@ -229,6 +231,19 @@ def simulate(cfg: RunConfig, out_dir=None, resume=False, progress=None, model=No
 
 # outputs of `capsule analyze` that describe the run a forced replacement overwrites
 _DERIVED = ("analysis.json",)
+
+
+def progress_line(t, t_end, t_start, elapsed_s):
+    """The line a run without a progress bar logs at each checkpoint: how far (γ̇t), the rate since
+    this call started (γ̇t per hour of wall time, elapsed_s seconds for t_start → t) and the time
+    left to t_end at that rate."""
+    done = f"γ̇t {t:.2f} of {t_end:g} ({100.0 * min(t, t_end) / t_end:.1f} %)"
+    if elapsed_s <= 0 or t <= t_start:
+        return f"checkpoint: {done}"
+    rate = (t - t_start) / elapsed_s * 3600.0
+    left = max(t_end - t, 0.0) / rate
+    eta = f"{left * 60:.0f} min" if left < 1.0 else f"{left:.1f} h"
+    return f"checkpoint: {done}, {rate:.3g} γ̇t/h since γ̇t {t_start:.2f}, about {eta} left"
 
 
 def _simulate(cfg, out_dir, stored, progress, model, log, replace=False):
@@ -300,9 +315,11 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
     from threadpoolctl import threadpool_limits
     from tqdm.auto import tqdm
     t_end = cfg.run.t_end
-    bar = tqdm(total=t_end, initial=min(stepper.t, t_end), unit="γ̇t", disable=None if progress is None else not progress,
+    bar = tqdm(total=t_end, initial=min(stepper.t, t_end), unit="γ̇t",
+               disable=None if progress is None else progress is not True,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} [{elapsed}<{remaining}]")
-    last_save = time.monotonic()
+    last_save = wall0 = time.monotonic()
+    lines = path is not None and progress == "lines"
     # one BLAS thread during the run: its dense products and LU solves are small, and idle BLAS
     # threads spin (sched_yield) against numba's kernel threads on the same cores
     with threadpool_limits(limits=1, user_api="blas"):
@@ -328,6 +345,8 @@ def _integrate(cfg, out_dir, stored, progress, model, log, replace, signalled):
                 if path and time.monotonic() - last_save > cfg.run.checkpoint_every:
                     save("running")
                     last_save = time.monotonic()
+                    if lines:
+                        print(progress_line(stepper.t, t_end, t_start, last_save - wall0), flush=True)
         finally:
             bar.close()
     return save("completed")
