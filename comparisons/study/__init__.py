@@ -42,12 +42,13 @@ S; S.load_study(...)`):
                  map_table
                  (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
     ladder.py    mesh convergence of the analysed answers: ladder_groups, sequence (order,
-                 Richardson), ladder_lines
+                 Richardson), with_spread (the run-to-run spread in the errors), ladder_lines
     early.py     short-time mesh convergence of the trajectories: extract_early, refresh_early,
                  read_early (CASE/early.h5), early_table, early_lines
     plots.py     study figures: plot_map, plot_convergence, plot_overview, plot_early, study_figures
-    report.py    a study's outputs: study_rows, study_command, map_lines, render_study_report,
-                 write_study_outputs (NAME/study.json, NAME/figures/, NAME/report.md)
+    report.py    a study's outputs: study_rows, load_entries (every study's), run_spreads,
+                 study_command, map_lines, render_study_report, write_study_outputs
+                 (NAME/study.json, NAME/figures/, NAME/report.md)
     cost.py      estimate_cost (COST_PER_UNIT), measured_rate: γ̇t and wall time of a study
     index.py     results/REPORT.md: render_index, write_index
 

@@ -16,10 +16,10 @@ analysis; the statistical error of a finite window, not the discretisation error
                                                             q_L within their errors)
 
 Where repeats of one start at a level's physical parameters give a run-to-run spread of C_eff,
-ℓ_eff, Δθ±/θ̄ or C_b (findings.run_to_run: runs that differ only in numerics or by a start ≤ 2° away, in any study),
-that spread is part of σ_L, in quadrature, as in the Findings' mesh comparison: a level without
-repeats is taken to scatter as the nearest level with them does. One run's sub-window error alone
-understates how far another run of the same case lands.
+ℓ_eff, Δθ±/θ̄ or C_b (findings.run_to_run: runs that differ only in numerics or by a start ≤ 2°
+away, in any study), that spread is part of σ_L, in quadrature, as in the Findings' mesh
+comparison: a level without repeats is taken to scatter as the nearest level with them does. One
+run's sub-window error alone understates how far another run of the same case lands.
 
 The reference for "converged to 5 %" is q_∞ when there is one, else the finest level's value; a
 level is converged when |q_L − q_ref| ≤ 5 % of |q_ref| and the finest difference is resolved or
@@ -70,9 +70,10 @@ def own_spread(spreads, s, key):
 def with_spread(g, key, spreads=None):
     """(vals, ses, sds, folded) per level of a group g [(level, case, analysis)] for quantity key:
     ses the sub-window standard errors with the run-to-run spread sds in quadrature where
-    ``spreads`` ({findings.physics_key: run_to_run entry}) has one for a level's parameters (C_eff,
-    ℓ_eff, Δθ±/θ̄, C_b: findings.SPREAD_KEYS; not folded); a level without one takes the nearest level's, and sds is all None when no
-    level has one (then ses are the sub-window errors)."""
+    ``spreads`` ({findings.physics_key: run_to_run entry}) has one for a level's parameters
+    (findings.SPREAD_KEYS: C_eff, ℓ_eff, Δθ±/θ̄, C_b; not for a folded value); a level without one
+    takes the nearest level's; sds is all None when no level has one (ses then the sub-window
+    errors)."""
     vs = [value(s, key) for _, _, s in g]
     vals, ses, folded = [v for v, _, _ in vs], [e for _, e, _ in vs], [f for _, _, f in vs]
     own = [None if f else own_spread(spreads, s, key) for (_, _, s), f in zip(g, folded)]
