@@ -31,8 +31,7 @@ import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
 from bench_step_limits import ladder_config  # noqa: E402
-
-GAMMA = 4.3586652150845900e-01          # ROS34PW2's γ (bim_capsule/dynamics/rosenbrock.py)
+from bim_capsule.dynamics.rosenbrock import GAMMA  # noqa: E402    ROS34PW2's γ
 
 
 def wendland(r):
