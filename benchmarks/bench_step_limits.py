@@ -291,7 +291,10 @@ POLICIES = {"25": (25, 4.0, 0.2, None),         # the defaults
             "taper3": (25, 4.0, 0.2, -3.0),
             "taper2": (25, 4.0, 0.2, -2.0),
             "1taper4": (1, 4.0, 0.2, -4.0),     # … and rebuilt every step
-            "1taper2": (1, 4.0, 0.2, -2.0)}
+            "1taper2": (1, 4.0, 0.2, -2.0),
+            "keep3": (25, 4.0, 0.2, "keep3"),   # h kept (the LU reused) while the proposed change is within
+            "keep4": (25, 4.0, 0.2, "keep4")}   # −10 … +200 % / −10 … +300 % (the default: −10 … +100 %)
+KEEP_H = {"keep3": (0.9, 3.0), "keep4": (0.9, 4.0)}
 
 
 def configure(st, model, policy, tip_radius=0.1):
@@ -299,6 +302,9 @@ def configure(st, model, policy, tip_radius=0.1):
     every, growth, cut, refresh = POLICIES[policy]
     st.jac_every, st.max_growth, st.domain_cut = every, growth, cut
     if refresh is None:
+        return None
+    if refresh in KEEP_H:
+        st.keep_h = KEEP_H[refresh]
         return None
     if isinstance(refresh, float):
         return NearMobility(st, model, abs(refresh), taper=refresh < 0)
@@ -402,7 +408,8 @@ def main():
                          "rebuild after a rejection keeps the rotated mobility of the last full one (≤ 25 "
                          "steps old) and takes new force Jacobians ('K only' counts those); nearR / taperR: J "
                          "from the mobility's blocks within R mean edge lengths, cut sharply / tapered "
-                         "(Wendland), 1taperR: the same rebuilt every step (NearMobility)")
+                         "(Wendland), 1taperR: the same rebuilt every step (NearMobility); keep3 / keep4: h (and "
+                         "its LU) kept while the proposed change is within −10 … +200 % / +300 % (default +100 %)")
     ap.add_argument("--tip-radius", type=float, default=0.1,
                     help="tipK: nodes within this distance of a tip at rest (c, default 0.1)")
     ap.add_argument("--samples", type=int, default=10, help="times at which the local velocity is measured")
