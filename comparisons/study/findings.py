@@ -86,29 +86,26 @@ def run_to_run(recs):
     for r in recs:
         if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
             continue
-        v = value_se(r["s"], "C_eff")[0]
-        if v is not None:
-            groups.setdefault(_physics_key(r), []).append((r, (v, value_se(r["s"], "l_eff")[0])))
+        if value_se(r["s"], "C_eff")[0] is not None:
+            groups.setdefault(_physics_key(r), []).append(r)
     out = {}
     for key, g in groups.items():
         best = []
-        for r0, _ in g:
+        for r0 in g:
             distinct = {}
-            for r, v in g:
+            for r in g:
                 if abs(r["alpha"] - r0["alpha"]) <= tol and abs(r["beta"] - r0["beta"]) <= tol:
-                    distinct.setdefault(r["signature"] or (r["study"], r["case"]), (r, v))
+                    distinct.setdefault(r["signature"] or (r["study"], r["case"]), r)
             if len(distinct) > len(best):
                 best = list(distinct.values())
         if len(best) >= MIN_REPEATS:
-            ls = [v[1] for _, v in best]
             by_key = {}
             for k in SPREAD_KEYS:
-                xs = [value_se(r["s"], k)[0] for r, _ in best]
+                xs = [value_se(r["s"], k)[0] for r in best]
                 if None not in xs:
                     by_key[k] = statistics.stdev(xs)
-            out[key] = {"sd": statistics.stdev([v[0] for _, v in best]),
-                        "sd_l": None if None in ls else statistics.stdev(ls), "by_key": by_key,
-                        "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r, _ in best]}
+            out[key] = {"sd": by_key["C_eff"], "sd_l": by_key.get("l_eff"), "by_key": by_key,
+                        "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r in best]}
     return out
 
 
