@@ -30,13 +30,8 @@ import scipy.linalg as sla  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
-from bench_step_limits import ladder_config  # noqa: E402
+from bench_step_limits import ladder_config, wendland  # noqa: E402
 from bim_capsule.dynamics.rosenbrock import GAMMA  # noqa: E402    ROS34PW2's γ
-
-
-def wendland(r):
-    """φ(r) = (1 − r)⁴₊ (4r + 1): 1 at 0, 0 from 1 on, positive definite in 3-D."""
-    return np.clip(1.0 - r, 0.0, None) ** 4 * (4.0 * r + 1.0)
 
 
 def state(level, run_dir):

@@ -228,6 +228,11 @@ class RefreshedSolve(_StepperHook):
         return y + c @ Z[:j + 1]
 
 
+def wendland(r):
+    """φ(r) = (1 − r)⁴₊ (4r + 1), Wendland's C² function: 1 at 0, 0 from 1 on, positive definite in 3-D."""
+    return np.clip(1.0 - r, 0.0, None) ** 4 * (4.0 * r + 1.0)
+
+
 class NearMobility(_StepperHook):
     """A diagnostic Jacobian policy (a prototype, not the solver's): every full build keeps only the
     near field of the mobility, the 3×3 blocks D_ij of node pairs closer than ``radius`` mean edge
@@ -257,7 +262,7 @@ class NearMobility(_StepperHook):
         self.fill.append(float((r < 1.0).mean()))
         # the cut: sharp, or (taper) the Wendland C² function (1 − r)⁴(4r + 1), positive definite in
         # 3-D, so that D ∘ taper keeps D's positivity (Schur product theorem)
-        w = (np.clip(1.0 - r, 0.0, None) ** 4 * (4.0 * r + 1.0)) if self.taper else (r < 1.0).astype(float)
+        w = wendland(r) if self.taper else (r < 1.0).astype(float)
         D = (D.reshape(n, 3, n, 3) * w[:, None, :, None]).reshape(3 * n, 3 * n)
         return assemble_jacobian(self.model, x, D, *self._parts(x))
 
