@@ -210,6 +210,37 @@ def test_a_ladder_report_takes_the_early_samples_of_a_run_in_progress(tmp_path):
     assert "| all | 1, 2 | undecided: one change (L1→L2) 0.001, no order | – |" in verdict
 
 
+def test_study_report_rewrites_a_ladder_report_from_what_is_on_disk_keeping_command_and_figures(tmp_path):
+    """refresh_reports (`capsule study report`): a ladder's report.md is rewritten from the results
+    now on disk (here: a run that went further), with the command and the figures of the last
+    study run (not redrawn); a study never run is skipped."""
+    from comparisons.study.report import refresh_reports, write_study_outputs
+    from comparisons.study.spec import load_study
+    studies, res = tmp_path / "studies", tmp_path / "results"
+    studies.mkdir()
+    (studies / "tinyladder.toml").write_text(LADDER)
+    (studies / "otherladder.toml").write_text(LADDER.replace('"tinyladder"', '"otherladder"'))
+    study = load_study("tinyladder", str(studies))
+    for name, t_end in (("L1", 5.0), ("L2", 2.0)):
+        (res / "tinyladder" / name).mkdir(parents=True)
+        _trajectory(res / "tinyladder" / name / "trajectory.h5", t_end, phase=1e-3 * (name == "L2"))
+    path = write_study_outputs(study, str(res), command="capsule study tinyladder --threads 1")
+    assert "(L1 L1 to γ̇t 3, L2 L2 to γ̇t 2)" in open(path).read()
+    png = res / "tinyladder" / "figures" / "early.png"
+    mtime = os.stat(png).st_mtime_ns
+    _trajectory(res / "tinyladder" / "L2" / "trajectory.h5", 5.0, phase=1e-3)    # the run went on
+    assert refresh_reports(str(res), str(studies)) == [path]      # otherladder: no study.json
+    report = open(path).read()
+    assert "(L1 L1 to γ̇t 3, L2 L2 to γ̇t 3)" in report
+    assert "| p (end-to-end) | 3 | 0.001 |" in report.split("## Short-time mesh convergence")[1]
+    assert "figures/early.png" in report and os.stat(png).st_mtime_ns == mtime      # kept, not redrawn
+    assert "capsule study tinyladder --threads 1" in report
+    import json
+    assert json.load(open(res / "tinyladder" / "study.json"))["figures"]["early"] == ["figures/early.png",
+                                                                                     "figures/early.pdf"]
+    assert not (res / "otherladder").exists()
+
+
 # ---- the verdict: from which level each answer is within 5 % (comparisons/study/verdict.py) ----
 
 

@@ -4,7 +4,8 @@
                        [--quick [T]] [--cases A,B,...] [--results DIR] [--runs DIR]
                        [--no-extend] [--no-figures] [--reanalyze] [--rerun] [--dry-run]
     capsule study list   [--studies DIR] [--results DIR] [--cost-per-unit S]
-    capsule study report [--studies DIR] [--results DIR]
+    capsule study report [--studies DIR] [--results DIR]   (also rewrites the report.md of studies
+                         whose errors count other studies' cases: the ladder's run-to-run spreads)
 
 NAME is a study id (studies/NAME.toml, see comparisons/study/spec.py) or the path of a study file.
 Exit status: 0 done, 2 bad input (study file, --set, --cases, a folder holding another
@@ -80,9 +81,12 @@ def _cmd_list(args):
 
 def _cmd_report(args):
     try:
+        refreshed = S.refresh_reports(args.results, args.studies)
         path = S.write_index(args.results, args.studies)
     except S.StudyError as e:
         return _err(e)
+    for p in refreshed:
+        print(f"capsule study report: rewrote {p} (other studies' run-to-run spreads)")
     print(f"capsule study report: wrote {path}")
     return 0
 

@@ -48,7 +48,8 @@ S; S.load_study(...)`):
     plots.py     study figures: plot_map, plot_convergence, plot_overview, plot_early, study_figures
     report.py    a study's outputs: study_rows, load_entries (every study's), run_spreads,
                  study_command, map_lines, render_study_report, write_study_outputs
-                 (NAME/study.json, NAME/figures/, NAME/report.md)
+                 (NAME/study.json, NAME/figures/, NAME/report.md), refresh_reports (the ladder's,
+                 when other studies' results change: `capsule study report`)
     cost.py      estimate_cost (COST_PER_UNIT), measured_rate: γ̇t and wall time of a study
     index.py     results/REPORT.md: render_index, write_index
 
@@ -70,7 +71,7 @@ from .case_analysis import (ORBIT_LOGROLL_CB, ORBIT_TUMBLING_CB, analyze_case, c
 from .tables import (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT, convergence_table, drift_summary,
                      map_table, observations, sensitivity_table, summary_table)
 from .plots import plot_convergence, plot_map, plot_overview, study_figures
-from .report import render_study_report, study_command, study_rows, write_study_outputs
+from .report import refresh_reports, render_study_report, study_command, study_rows, write_study_outputs
 from .cost import COST_PER_UNIT, estimate_cost, measured_rate
 from .index import render_index, write_index
 from .runner import case_specs, default_workers, plan_study, run_case, run_study
@@ -78,5 +79,5 @@ from .runner import case_specs, default_workers, plan_study, run_case, run_study
 __all__ = ["StudyError", "AnalysisSpec", "ReportSpec", "Case", "Study", "parse_study", "load_study",
            "expand_grid", "set_override", "resolve_config", "parse_sets", "select_cases", "quick_sets",
            "plan_case", "run_case", "run_study", "classify_orbit", "convergence", "observations",
-           "write_study_outputs", "write_index", "estimate_cost", "measured_rate", "list_study_ids", "study_path",
+           "write_study_outputs", "refresh_reports", "write_index", "estimate_cost", "measured_rate", "list_study_ids", "study_path",
            "default_studies_dir", "STUDY_ORDER"]

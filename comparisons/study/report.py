@@ -42,6 +42,20 @@ def run_spreads(study, results_dir, studies_dir=None):
     return run_to_run(case_records(entries + [(study, study_rows(study, results_dir), None)]))
 
 
+def refresh_reports(results_dir="results", studies_dir=None):
+    """Rewrite the report.md (and study.json) of every study whose report counts other studies'
+    cases — a ladder's run-to-run spreads (run_spreads) — from the analysis files now in
+    results_dir, keeping the study's recorded command, settings and figures (none redrawn).
+    Studies not run yet (no study.json) are skipped. Returns the paths written."""
+    paths = []
+    for study, _, doc in load_entries(results_dir, studies_dir):
+        if study.report.ladder and doc:
+            paths.append(write_study_outputs(study, results_dir, wall_s=doc.get("last_call_wall_s"),
+                                             figures=False, sets=doc.get("sets") or None,
+                                             command=doc.get("command")))
+    return paths
+
+
 def study_progress(study, results_dir, runs_dir=None):
     """{case name: "partial: γ̇t … of …"} for the cases without case.json whose folder (under runs_dir,
     else results_dir) holds a trajectory or early samples: runs in progress or interrupted."""
@@ -165,9 +179,13 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
             refresh_early(os.path.join(runs_dir, study.name, c.name), os.path.join(base, c.name),
                           study.report.early[-1])
         early = early_rows(study, results_dir)
-    figs = study_figures(study, rows, results_dir, runs_dir, early) if figures else {}
-    command = command or study_command(study, sets)
     old = read_json(os.path.join(base, "study.json")) or {}
+    if figures:
+        figs = study_figures(study, rows, results_dir, runs_dir, early)
+    else:                                   # not redrawn: the ones drawn before, where still on disk
+        figs = {k: [os.path.join(base, p) for p in v] for k, v in (old.get("figures") or {}).items()
+                if all(os.path.isfile(os.path.join(base, p)) for p in v)}
+    command = command or study_command(study, sets)
     by_case = {r["case"]: r for r in records}
     progress = study_progress(study, results_dir, runs_dir)
     doc = {"study": study.name, "title": study.title, "file": os.path.relpath(study.path) if study.path != "<study>" else None,
