@@ -4,6 +4,7 @@ the full J.
 
     .venv/bin/python benchmarks/bench_sparse_w.py                        # levels 2 3, radii 2 4
     .venv/bin/python benchmarks/bench_sparse_w.py --levels 4 --radii 2 4 --from results/ladder/C1-L4-meyer
+    .venv/bin/python benchmarks/bench_sparse_w.py --from results/ladder/C1-L4-meyer --ilu 1e-3 1e-4 --no-direct
 
 J_near = ∇u∞ + (D ∘ w)·(K_in + K_b), w_ij = φ(|x_i − x_j| / (R h̄)) per 3×3 block, φ(r) = (1 − r)⁴₊(4r + 1)
 the Wendland C² function (positive definite in 3-D, so D ∘ w keeps D's positivity: the Schur product
@@ -18,6 +19,12 @@ near-field J's largest relative deviation from the full J on the stiffest mode (
 the full J with the most negative real part, by a few power steps on W⁻¹: |(J_near − J) v| / |J v|).
 The full J is built densely here (the dense mobility): the benchmark measures the linear algebra a
 sparse W would need, not a near-field builder. One thread (BLAS and numba), one machine, side by side.
+
+With --ilu DROP [DROP ...]: W_near solved iteratively instead, GMRES (restart 30) preconditioned by
+an incomplete LU (scipy.sparse.linalg.spilu, drop tolerance DROP, fill factor --fill) to a relative
+residual --gmres-tol on a random right-hand side (every mode excited): the ILU's time and nnz,
+GMRES iterations and time per solve (a W-method needs its W solved accurately: the tolerance is
+well below the integrator's; a solve of each stage and of the error estimate, five per step).
 """
 import argparse
 import os
@@ -74,6 +81,19 @@ def near_jacobian(model, x, D, K, radius):
     return J, len(i) / n ** 2
 
 
+def gmres_solve(W, ilu, b, tol):
+    """W x = b by GMRES (restart 30) preconditioned with the incomplete LU ilu: (x, iterations,
+    relative residual |b − W x| / |b|)."""
+    its = [0]
+
+    def count(_):
+        its[0] += 1
+    M = spla.LinearOperator(W.shape, matvec=ilu.solve)
+    xs, _ = spla.gmres(W, b, tol=tol, atol=0.0, restart=30, maxiter=20, M=M, callback=count,
+                       callback_type="pr_norm")
+    return xs, its[0], float(np.linalg.norm(b - W @ xs) / np.linalg.norm(b))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--levels", type=int, nargs="+", default=[2, 3])
@@ -83,6 +103,11 @@ def main():
     ap.add_argument("--order", default="COLAMD", choices=["COLAMD", "MMD_AT_PLUS_A", "MMD_ATA", "NATURAL"],
                     help="SuperLU's column ordering (default COLAMD: at level 3 the MMD ones gave 1.3–7× longer LUs)")
     ap.add_argument("--repeat", type=int, default=2, help="timings: best of this many (default 2)")
+    ap.add_argument("--ilu", type=float, nargs="+", default=[],
+                    help="also solve W_near by ILU(drop)-preconditioned GMRES, per drop tolerance")
+    ap.add_argument("--fill", type=float, default=10.0, help="spilu's fill factor (default 10)")
+    ap.add_argument("--gmres-tol", type=float, default=1e-10, help="GMRES relative residual (default 1e-10)")
+    ap.add_argument("--no-direct", action="store_true", help="skip SuperLU's full LU of W_near")
     a = ap.parse_args()
     if a.h <= 0 or a.repeat < 1 or any(r <= 0 for r in a.radii):
         ap.error("--h, --repeat and every --radii must be > 0")
@@ -120,11 +145,21 @@ def main():
             for radius in a.radii:
                 Jn, fill = near_jacobian(model, x, D, K, radius)
                 Wn = (sp.identity(3 * n, format="csc") - gh * Jn).tocsc()
-                lu, t_lu = timed(lambda: spla.splu(Wn, permc_spec=a.order), repeat=a.repeat)
-                _, t_s = timed(lambda: lu.solve(b), repeat=a.repeat)
                 dev = np.linalg.norm(Jn @ v - Jv) / np.linalg.norm(Jv)
-                print(f"{lv:>5} {n:>6} {'R ' + format(radius, 'g'):>9} {fill:>7.3f} {Jn.nnz:>10} "
-                      f"{lu.L.nnz + lu.U.nnz:>10} {t_lu:>7.3f} {t_s:>8.4f} {dev:>10.2g}", flush=True)
+                if not a.no_direct:
+                    lu, t_lu = timed(lambda: spla.splu(Wn, permc_spec=a.order), repeat=a.repeat)
+                    _, t_s = timed(lambda: lu.solve(b), repeat=a.repeat)
+                    print(f"{lv:>5} {n:>6} {'R ' + format(radius, 'g'):>9} {fill:>7.3f} {Jn.nnz:>10} "
+                          f"{lu.L.nnz + lu.U.nnz:>10} {t_lu:>7.3f} {t_s:>8.4f} {dev:>10.2g}", flush=True)
+                    del lu
+                Wr = Wn.tocsr()
+                for drop in a.ilu:
+                    ilu, t_ilu = timed(lambda: spla.spilu(Wn, drop_tol=drop, fill_factor=a.fill,
+                                                          permc_spec=a.order), repeat=a.repeat)
+                    (xs, its, res), t_g = timed(lambda: gmres_solve(Wr, ilu, b, a.gmres_tol), repeat=a.repeat)
+                    print(f"{lv:>5} {n:>6} {'R ' + format(radius, 'g'):>9} {fill:>7.3f} {Jn.nnz:>10} "
+                          f"{ilu.L.nnz + ilu.U.nnz:>10} {t_ilu:>7.3f} {t_g:>8.4f} {dev:>10.2g}   ILU {drop:g}: "
+                          f"{its} GMRES iterations, residual {res:.1e}", flush=True)
             del D, J
 
 
