@@ -167,11 +167,10 @@ class RefreshedSolve(_StepperHook):
         return out
 
     def _solve(self, lu, b):
-        import scipy.linalg as sla
-        from bim_capsule.dynamics.rosenbrock import GAMMA
+        from bim_capsule.dynamics.rosenbrock import GAMMA, solve_factored
         st = self.st
         dt = np.float32 if st.mixed else np.float64
-        x = sla.lu_solve(lu, b.astype(dt), check_finite=False).astype(np.float64)
+        x = solve_factored(lu, b.astype(dt)).astype(np.float64)
         if self.dK is None and not st.mixed:
             return x
         self.solves += 1
@@ -179,7 +178,7 @@ class RefreshedSolve(_StepperHook):
             return self._gmres(lu, b, x, dt)
         for k in range(self.max_iter):
             r = b - (x - GAMMA * st._lu_h * self._jmul(x))
-            dx = sla.lu_solve(lu, r.astype(dt), check_finite=False)
+            dx = solve_factored(lu, r.astype(dt))
             x += dx
             self.iterations += 1
             if np.abs(dx).max() <= self.tol * np.abs(x).max():
@@ -191,11 +190,10 @@ class RefreshedSolve(_StepperHook):
     def _gmres(self, lu, b, x0, dt):
         """Right-preconditioned GMRES (no restart) on W_new y = b, y = M z, M = W_old⁻¹ (the old LU):
         k ← M z; stops when |b − W_new y| ≤ tol |b| (at most max_iter iterations)."""
-        import scipy.linalg as sla
-        from bim_capsule.dynamics.rosenbrock import GAMMA
+        from bim_capsule.dynamics.rosenbrock import GAMMA, solve_factored
         st = self.st
         gh = GAMMA * st._lu_h
-        M = lambda v: sla.lu_solve(lu, v.astype(dt), check_finite=False).astype(np.float64)  # noqa: E731
+        M = lambda v: solve_factored(lu, v.astype(dt)).astype(np.float64)  # noqa: E731
         A = lambda y: y - gh * self._jmul(y)                                                    # noqa: E731
         y = x0
         r = b - A(y)

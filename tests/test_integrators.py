@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bim_capsule.dynamics.rosenbrock import RosenbrockW
+from bim_capsule.dynamics.rosenbrock import RosenbrockW, factor_transposed, solve_factored
 from bim_capsule.dynamics.ab2 import AB2, hermite
 
 
@@ -167,11 +167,29 @@ def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
         lu = s._lu(0.2)
         sol[p] = s._solve(lu, b)
     ref = sol["double"]
-    unrefined = sla.lu_solve(steppers["mixed"]._lu(0.2), b.astype(np.float32)).astype(np.float64)
+    unrefined = solve_factored(steppers["mixed"]._lu(0.2), b.astype(np.float32)).astype(np.float64)
     err = lambda v: np.abs(v - ref).max() / np.abs(ref).max()    # noqa: E731
     print(f"single-precision LU: unrefined {err(unrefined):.1e}, refined {err(sol['mixed']):.1e}")
     assert steppers["mixed"]._lu_factors[0].dtype == np.float32
     assert err(unrefined) > 1e-8 and err(sol["mixed"]) < 1e-10
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_the_lu_is_taken_in_place_as_the_transposes_and_solves_w(dtype):
+    """factor_transposed factorises a C-ordered W in its own memory (no transposing copy) and
+    solve_factored solves W x = b (not Wᵀ x = b) to the precision's round-off; other layouts are refused."""
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(60, 60)) + 8 * np.eye(60) + np.triu(rng.normal(size=(60, 60)), 1) * 3
+    b = rng.normal(size=60)
+    W = A.astype(dtype)
+    lu = factor_transposed(W)
+    assert np.shares_memory(lu[0], W)
+    x = solve_factored(lu, b.astype(dtype))
+    tol = 1e-12 if dtype == np.float64 else 1e-4
+    assert np.abs(A @ x - b).max() <= tol * np.abs(b).max()
+    assert np.abs(A.T @ x - b).max() > 1e-2                 # the transpose's solution is another
+    with pytest.raises(ValueError, match="C-contiguous"):
+        factor_transposed(np.asfortranarray(A))
 
 
 def test_mixed_precision_solve_of_a_right_hand_side_beyond_single_precision_is_nan_and_quiet():

@@ -22,7 +22,7 @@ Mixed-precision LU (``lu_precision = "mixed"``; "auto" picks it from MIXED_LU_NO
 level 4, where the dense LU is about half the run time): (I − γhJ) is factorised in single
 precision (half the time and memory of the double LU) and every solve is refined iteratively
 with the residual in double precision, b − (x − γh J x), until the correction is ≤ 1e-5 of the
-solution (on capsule Jacobians: once). The solves then agree with the double-precision ones to
+solution (on capsule Jacobians: once or twice). The solves then agree with the double-precision ones to
 ≲ 1e-10 relative (benchmarks/bench_lu.py; tests/test_integrators.py), so the integrator is
 the same W-method to round-off. Without the refinement the single-precision error (~2e-6
 relative at level 2, growing with the condition number of I − γhJ) would make the stages
@@ -207,13 +207,14 @@ class RosenbrockW:
     def _lu(self, h):
         if self._lu_h != h:
             n = self.J.shape[0]
-            # W = I − γhJ, in single precision straight from J when mixed (no double temporary)
-            W = np.multiply(self.J, -GAMMA * h, dtype=np.float32 if self.mixed else np.float64)
+            # W = I − γhJ, in single precision straight from J when mixed (no double temporary),
+            # factorised in its own memory (factor_transposed)
+            W = np.multiply(self.J, -GAMMA * h, dtype=np.float32 if self.mixed else np.float64, order="C")
             W[np.diag_indices(n)] += 1.0
             # the run's threads for the LU alone (no threadpoolctl call on small meshes' one thread)
             with (threadpool_limits(limits=self.lu_threads, user_api="blas") if self.lu_threads > 1
                   else nullcontext()):
-                self._lu_factors = sla.lu_factor(W, overwrite_a=True, check_finite=False)
+                self._lu_factors = factor_transposed(W)
             self._lu_h = h
             self.counters["factorizations"] += 1
         return self._lu_factors
@@ -221,16 +222,16 @@ class RosenbrockW:
     def _solve(self, lu, b):
         """(I − γ h J)⁻¹ b for the factors lu of the current h (body frame, b (3N,)). Mixed: the
         single-precision solution refined in double precision until the correction is at most
-        REFINE_TOL of the solution (at most REFINE_MAX times; once on capsule Jacobians)."""
+        REFINE_TOL of the solution (at most REFINE_MAX times; once or twice on capsule Jacobians)."""
         if not self.mixed:
-            return sla.lu_solve(lu, b, check_finite=False)
+            return solve_factored(lu, b)
         if not np.abs(b).max() < SINGLE_MAX:     # beyond single precision (or not finite): a
             return np.full_like(b, np.nan)      # trial stage far outside the domain; rejected
         with np.errstate(over="ignore", invalid="ignore"):     # a solve that overflows: NaN, rejected
-            x = sla.lu_solve(lu, b.astype(np.float32), check_finite=False).astype(np.float64)
+            x = solve_factored(lu, b.astype(np.float32)).astype(np.float64)
             for _ in range(REFINE_MAX):
                 r = b - (x - GAMMA * self._lu_h * self._jmul(x))    # residual in double precision
-                dx = sla.lu_solve(lu, r.astype(np.float32), check_finite=False)
+                dx = solve_factored(lu, r.astype(np.float32))
                 x += dx
                 if not np.abs(dx).max() > REFINE_TOL * np.abs(x).max():   # converged, or NaN
                     break
@@ -303,6 +304,21 @@ class RosenbrockW:
         if self.jac_age >= self.jac_every:
             self._new_jacobian()
         return t0, x0, u0, self.t, self.x, self.u
+
+
+def factor_transposed(W):
+    """LU factors of the C-ordered square matrix W (overwritten), taken as those of Wᵀ: Wᵀ is
+    Fortran-ordered, so LAPACK's getrf works in place instead of on a transposing copy (at level 4
+    a 236 MB copy, in single precision, per factorisation). Solve with solve_factored."""
+    if not W.flags.c_contiguous:
+        raise ValueError("factor_transposed: W must be C-contiguous")
+    return sla.lu_factor(W.T, overwrite_a=True, check_finite=False)
+
+
+def solve_factored(lu, b):
+    """W x = b for the factors of factor_transposed(W) (the factors are Wᵀ's: LAPACK's transposed
+    solve)."""
+    return sla.lu_solve(lu, b, trans=1, check_finite=False)
 
 
 def best_rotation(a, b):
