@@ -12,10 +12,9 @@ mixed LU of level 4), the two alternate for --rounds rounds on the same W (a fre
 time, as the integrator builds a fresh W per factorisation): the fastest wall time of each, their
 ratio, the largest memory allocated during the call (tracemalloc, which sees numpy's arrays),
 and the relative residual |W x − b| / |b| of a solve with each; in single precision also the
-refinements the integrator's mixed solve takes with each (RosenbrockW._solve: residuals in double
-until the correction is ≤ REFINE_TOL of the solution) and the refined solution's error against a
-double-precision solve. The capsule: the headline case
-(curved r_p 4.8, K 0.36, Ca 0.12, C 1, deformed as in bench_speed.py), J from
+refinements the integrator's mixed solve takes with each (rosenbrock.refined_solve, as
+RosenbrockW._solve) and the refined solution's error against a double-precision solve.
+The capsule: the headline case (curved r_p 4.8, K 0.36, Ca 0.12, C 1, deformed as in bench_speed.py), J from
 dynamics.jacobian.velocity_jacobian, h = --h. BLAS threads: --threads (default 1, as a run's LU
 below level 3; a level ≥ 3 run uses its numba threads).
 """
@@ -54,19 +53,6 @@ def measure(fn, W, rounds):
     return best, peak, lu
 
 
-def refine(solve, Wd, b):
-    """RosenbrockW._solve's refinement with the single-precision solve ``solve``: (refinements until
-    the correction is ≤ REFINE_TOL of the solution, at most REFINE_MAX; the solution)."""
-    from bim_capsule.dynamics.rosenbrock import REFINE_MAX, REFINE_TOL
-    x = solve(b.astype(np.float32)).astype(np.float64)
-    for k in range(1, REFINE_MAX + 1):
-        dx = solve((b - Wd @ x).astype(np.float32))
-        x += dx
-        if np.abs(dx).max() <= REFINE_TOL * np.abs(x).max():
-            return k, x
-    return REFINE_MAX, x
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--levels", type=int, nargs="+", default=[2, 3, 4])
@@ -77,7 +63,7 @@ def main():
     if a.h <= 0 or a.rounds < 1 or a.threads < 1:
         ap.error("--h must be > 0, --rounds and --threads ≥ 1")
     from threadpoolctl import threadpool_limits
-    from bim_capsule.dynamics.rosenbrock import GAMMA, factor_transposed, solve_factored
+    from bim_capsule.dynamics.rosenbrock import GAMMA, factor_transposed, refined_solve, solve_factored
     print(f"W = I − γhJ, h = {a.h:g}, {a.threads} BLAS thread(s), fastest of {a.rounds} alternating rounds")
     print(f"{'level':>5} {'3N':>6} {'precision':>9} {'lu_factor s':>11} {'in place s':>10} {'ratio':>6} "
           f"{'alloc MB':>9} {'in place MB':>11} {'residual':>9} {'in place':>9}")
@@ -109,7 +95,7 @@ def main():
                          "in place": lambda v: solve_factored(rows["in place"][2], v)}
                 ref = np.linalg.solve(Wd, b)
                 for k in ("copy", "in place"):
-                    its, x = refine(solve[k], Wd, b)
+                    x, its = refined_solve(solve[k], lambda v: Wd @ v, b)
                     line += (f"   {k}: {its} refinement(s), error "
                              f"{np.abs(x - ref).max() / np.abs(ref).max():.1e}")
             print(line, flush=True)

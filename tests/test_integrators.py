@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bim_capsule.dynamics.rosenbrock import RosenbrockW, factor_transposed, solve_factored
+from bim_capsule.dynamics.rosenbrock import GAMMA, RosenbrockW, factor_transposed, solve_factored
 from bim_capsule.dynamics.ab2 import AB2, hermite
 
 
@@ -154,9 +154,9 @@ def _stiff_linear(n=240, seed=3):
 
 
 def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
-    """The single-precision LU alone solves (I − γhJ) k = b to ~1e-5 relative here; refined with
-    double-precision residuals the solve agrees with the double LU to ≤ 1e-10 (measured 7e-14 …
-    2.5e-12)."""
+    """The single-precision LU alone solves (I − γhJ) k = b to ~3e-5 relative here; refined with
+    double-precision residuals the solve converges linearly, by that factor per refinement: one
+    refinement (its predicted next correction is ≤ REFINE_PREDICT) leaves ≈ (3e-5)² (measured 1.1e-9)."""
     import scipy.linalg as sla
     L, g, x0 = _stiff_linear()
     steppers = {p: RosenbrockW(g, lambda x: L, lu_precision=p) for p in ("double", "mixed")}
@@ -171,7 +171,11 @@ def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
     err = lambda v: np.abs(v - ref).max() / np.abs(ref).max()    # noqa: E731
     print(f"single-precision LU: unrefined {err(unrefined):.1e}, refined {err(sol['mixed']):.1e}")
     assert steppers["mixed"]._lu_factors[0].dtype == np.float32
-    assert err(unrefined) > 1e-8 and err(sol["mixed"]) < 1e-10
+    from bim_capsule.dynamics.rosenbrock import REFINE_PREDICT, refined_solve
+    assert err(unrefined) > 1e-8 and err(sol["mixed"]) < min(10 * err(unrefined) ** 2, REFINE_PREDICT)
+    s = steppers["mixed"]
+    _, k = refined_solve(lambda v: solve_factored(s._lu(0.2), v), lambda v: v - 0.2 * GAMMA * (L @ v), b)
+    assert k == 1
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
@@ -231,7 +235,8 @@ def test_threaded_lu_solves_the_same_systems_and_bad_thread_counts_are_refused(m
             with threadpool_limits(limits=1, user_api="blas"):
                 sol.append(s._solve(s._lu(0.2), b))
                 assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
-        assert np.abs(sol[1] - sol[0]).max() <= 1e-12 * np.abs(sol[0]).max()
+        # double: round-off; mixed: each within its refinement's error (≈ 1e-9 here) of the solution
+        assert np.abs(sol[1] - sol[0]).max() <= (1e-12 if p == "double" else 1e-8) * np.abs(sol[0]).max()
     import bim_capsule.dynamics.rosenbrock as rb
     seen, lu_factor = [], rb.sla.lu_factor
 
@@ -252,9 +257,9 @@ def test_threaded_lu_solves_the_same_systems_and_bad_thread_counts_are_refused(m
 
 def test_mixed_precision_lu_integrates_the_same_steps_to_round_off():
     """Fixed steps of ROS34PW2 (stages, J terms, filtered error estimate) with the mixed-precision
-    solves give the double-precision states and error estimates to round-off: ≤ 1e-9 relative
-    (measured 1e-11 … 1.2e-10, depending on the BLAS threads; the refinement stops once its
-    correction is ≤ REFINE_TOL = 1e-5, i.e. ≈ 1e-5 ε_single κ from the solution; without it 1e-5)."""
+    solves give the double-precision states and error estimates to within the refinement's error:
+    ≤ 1e-9 relative (the refined solves' errors ≈ 1e-9 of the stage increments, h times smaller in the
+    states; without the refinement 1e-5)."""
     L, g, x0 = _stiff_linear()
     out = {}
     for p in ("double", "mixed"):

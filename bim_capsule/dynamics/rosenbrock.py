@@ -22,9 +22,10 @@ Mixed-precision LU (``lu_precision = "mixed"``; "auto" picks it from MIXED_LU_NO
 level 4, where the dense LU is about half the run time): (I − γhJ) is factorised in single
 precision (half the time and memory of the double LU) and every solve is refined iteratively
 with the residual in double precision, b − (x − γh J x), until the correction is ≤ 1e-5 of the
-solution (on capsule Jacobians: once or twice). The solves then agree with the double-precision ones to
-≲ 1e-10 relative (benchmarks/bench_lu.py; tests/test_integrators.py), so the integrator is
-the same W-method to round-off. Without the refinement the single-precision error (~2e-6
+solution, or the next correction predicted from the contraction (|dx_k|²/|dx_{k−1}|) ≤ 1e-6 of it
+(on capsule Jacobians: once). The solves then agree with the double-precision ones to ≲ 1e-6
+relative (7.5e-8 at level 4, 4e-10 at level 3; benchmarks/bench_lu_layout.py, bench_lu.py;
+tests/test_integrators.py), far below the tolerances: the integrator is the same W-method to within them. Without the refinement the single-precision error (~2e-6
 relative at level 2, growing with the condition number of I − γhJ) would make the stages
 inconsistent with the J of their right-hand sides.
 
@@ -65,8 +66,11 @@ MIXED_LU_NODES = 2000
 #: (make_implicit_stepper); the rest of a run keeps BLAS on one thread (dynamics/simulation.py)
 THREADED_LU_NODES = 600
 #: mixed-precision solves: refine until the correction is ≤ REFINE_TOL of the solution (its error is
-#: then ≈ REFINE_TOL × ε_single κ(I − γhJ) or less), at most REFINE_MAX times
-REFINE_TOL, REFINE_MAX = 1e-5, 3
+#: then ≈ REFINE_TOL × ε_single κ(I − γhJ) or less), or until the next correction predicted from the
+#: contraction, |dx_k|² / |dx_{k−1}| (dx_0 = the unrefined solution), is ≤ REFINE_PREDICT of it (the
+#: iteration converges linearly, by the unrefined solve's relative error per step), at most
+#: REFINE_MAX times
+REFINE_TOL, REFINE_PREDICT, REFINE_MAX = 1e-5, 1e-6, 3
 #: the largest |b| a single-precision solve takes (below float32's overflow, 3.4e38, with room for
 #: the solve's growth); a larger right-hand side makes the solve NaN, so the step is rejected
 SINGLE_MAX = 1e30
@@ -222,20 +226,14 @@ class RosenbrockW:
     def _solve(self, lu, b):
         """(I − γ h J)⁻¹ b for the factors lu of the current h (body frame, b (3N,)). Mixed: the
         single-precision solution refined in double precision until the correction is at most
-        REFINE_TOL of the solution (at most REFINE_MAX times; once or twice on capsule Jacobians)."""
+        REFINE_TOL of the solution, or the next one predicted from the contraction at most
+        REFINE_PREDICT (at most REFINE_MAX times; once on capsule Jacobians)."""
         if not self.mixed:
             return solve_factored(lu, b)
         if not np.abs(b).max() < SINGLE_MAX:     # beyond single precision (or not finite): a
             return np.full_like(b, np.nan)      # trial stage far outside the domain; rejected
-        with np.errstate(over="ignore", invalid="ignore"):     # a solve that overflows: NaN, rejected
-            x = solve_factored(lu, b.astype(np.float32)).astype(np.float64)
-            for _ in range(REFINE_MAX):
-                r = b - (x - GAMMA * self._lu_h * self._jmul(x))    # residual in double precision
-                dx = solve_factored(lu, r.astype(np.float32))
-                x += dx
-                if not np.abs(dx).max() > REFINE_TOL * np.abs(x).max():   # converged, or NaN
-                    break
-        return x
+        gh = GAMMA * self._lu_h
+        return refined_solve(lambda v: solve_factored(lu, v), lambda x: x - gh * self._jmul(x), b)[0]
 
     def _jmul(self, v):
         """J v in the body frame of the Jacobian's build (v (3N,))."""
@@ -319,6 +317,25 @@ def solve_factored(lu, b):
     """W x = b for the factors of factor_transposed(W) (the factors are Wᵀ's: LAPACK's transposed
     solve)."""
     return sla.lu_solve(lu, b, trans=1, check_finite=False)
+
+
+def refined_solve(solve, apply_w, b):
+    """W x = b by a single-precision solve refined in double precision (mixed LU): solve(v) the
+    single-precision solve of float32 v, apply_w(x) = W x in double. Refined until the correction
+    is ≤ REFINE_TOL of the solution, or the next one predicted from the contraction, |dx_k|² /
+    |dx_{k−1}| (dx_0 = the unrefined solution), ≤ REFINE_PREDICT of it; at most REFINE_MAX times.
+    Returns (x, refinements). A solve that overflows gives NaN (quietly: the step is rejected)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = solve(b.astype(np.float32)).astype(np.float64)
+        last = np.abs(x).max()                  # the first correction: from 0 to x
+        for k in range(1, REFINE_MAX + 1):
+            dx = solve((b - apply_w(x)).astype(np.float32))     # residual in double precision
+            x += dx
+            d, size = np.abs(dx).max(), np.abs(x).max()
+            if not (d > REFINE_TOL * size and d * d > REFINE_PREDICT * size * last):
+                break                           # converged (or predicted to be), or NaN
+            last = d
+    return x, k
 
 
 def best_rotation(a, b):
