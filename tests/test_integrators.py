@@ -358,5 +358,20 @@ def test_a_trial_stage_outside_the_domain_cuts_the_step_by_domain_cut(cut):
     t0, *_ = s.step()
     assert s.counters["rejected"] == s.counters["rejected_domain"] == 1
     assert s.t - t0 == pytest.approx(cut * 0.1, rel=1e-12)
+    # a first try, with the J built at the start (age 0); no second rejected try of the step
+    assert s.counters["rejected_new_j"] == 1 and s.counters["rejected_repeat"] == 0
+
+    def twice(x):                                   # the first two tries of the first step fail
+        calls["n"] += 1
+        if calls["n"] in (3, 6):
+            raise Outside
+        return -x
+
+    calls["n"] = 0
+    s2 = RosenbrockW(twice, lambda x: -np.eye(2), dt0=0.1, reject_on=(Outside,), domain_cut=cut,
+                     jac_every=1)
+    s2.start(0.0, np.array([[1.0, 2.0]]))
+    s2.step()
+    assert s2.counters["rejected"] == 2 and s2.counters["rejected_repeat"] == 1
     with pytest.raises(ValueError, match="domain_cut"):
         RosenbrockW(v, lambda x: -np.eye(2), domain_cut=1.0)

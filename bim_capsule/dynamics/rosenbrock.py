@@ -135,8 +135,11 @@ class RosenbrockW:
         self.xP = None
         # rejected_domain: the rejected steps (of "rejected") whose trial stage or new state left the
         # model's domain (reject_on) or was not finite, rather than failing the error test
-        # jacobians_partial: the builds (of "jacobians") from a kept mobility (mobility_every)
-        self.counters = {"steps": 0, "rejected": 0, "rejected_domain": 0, "evaluations": 0, "jacobians": 0,
+        # rejected_repeat: the rejected tries (of "rejected") of a step already rejected once;
+        # rejected_new_j: those (of "rejected") made with a Jacobian built for them (age 0: the stale J
+        # was not the cause); jacobians_partial: the builds (of "jacobians") from a kept mobility
+        self.counters = {"steps": 0, "rejected": 0, "rejected_domain": 0, "rejected_repeat": 0,
+                         "rejected_new_j": 0, "evaluations": 0, "jacobians": 0,
                          "jacobians_partial": 0, "factorizations": 0, "plans": 0}
 
     # --- state -------------------------------------------------------------------------------
@@ -178,8 +181,9 @@ class RosenbrockW:
             self._new_jacobian()
 
     def stats(self):
-        """Counters: steps, rejected steps (and of them those rejected because a trial state left the
-        model's domain or was not finite), velocity evaluations, Jacobian builds, LU factorisations,
+        """Counters: steps, rejected tries (and of them those rejected because a trial state left the
+        model's domain or was not finite, the second and later tries of one step, and those made
+        with a Jacobian of age 0), velocity evaluations, Jacobian builds, LU factorisations,
         near-field plans; the last step size."""
         return dict(self.counters, dt_last=self.h)
 
@@ -273,6 +277,7 @@ class RosenbrockW:
         if self.near_plan is not None and self.near_plan.distortion(self.x) > self.plan_rebuild:
             self._anchor(self.x)
             self.u = self._f(self.x)            # u(x_n) with the new plan (consistent stages)
+        tries = 0                               # rejected tries of this step so far
         while True:
             h = min(self.h, self.dt_max, self.t_stop - self.t)
             x1, e = self._attempt(h)
@@ -287,6 +292,9 @@ class RosenbrockW:
                     fac, domain = self.domain_cut, True
             self.counters["rejected"] += 1
             self.counters["rejected_domain"] += domain
+            self.counters["rejected_repeat"] += tries > 0
+            self.counters["rejected_new_j"] += self.jac_age == 0
+            tries += 1
             self.h = h * min(1.0, max(min(0.2, self.domain_cut), fac))
             if self.jac_age > 0:
                 self._new_jacobian(after_rejection=True)
