@@ -45,14 +45,19 @@ def run_spreads(study, results_dir, studies_dir=None):
 def refresh_reports(results_dir="results", studies_dir=None):
     """Rewrite the report.md (and study.json) of every study whose report counts other studies'
     cases — a ladder's run-to-run spreads (run_spreads) — from the analysis files now in
-    results_dir, keeping the study's recorded command, settings and figures (none redrawn).
-    Studies not run yet (no study.json) are skipped. Returns the paths written."""
+    results_dir, keeping the study's recorded command, settings and figures (none redrawn); one
+    where nothing but the time of generation would change is left as it is. Studies not run yet
+    (no study.json) are skipped. Returns the paths of the reports rewritten."""
     paths = []
     for study, _, doc in load_entries(results_dir, studies_dir):
         if study.report.ladder and doc:
+            report = os.path.join(results_dir, study.name, "report.md")
+            before = os.stat(report).st_mtime_ns if os.path.isfile(report) else None
             paths.append(write_study_outputs(study, results_dir, wall_s=doc.get("last_call_wall_s"),
                                              figures=False, sets=doc.get("sets") or None,
-                                             command=doc.get("command")))
+                                             command=doc.get("command"), keep_unchanged=True))
+            if os.stat(report).st_mtime_ns == before:
+                paths.pop()                     # left as it was
     return paths
 
 
@@ -167,8 +172,9 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
 
 
 def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=True, runs_dir=None, sets=None,
-                        command=None):
-    """study.json, study figures and report.md of a study from its cases' analysis files."""
+                        command=None, keep_unchanged=False):
+    """study.json, study figures and report.md of a study from its cases' analysis files.
+    keep_unchanged: write neither file when nothing but the time of generation would change."""
     runs_dir = runs_dir or results_dir
     base = os.path.join(results_dir, study.name)
     os.makedirs(base, exist_ok=True)
@@ -205,10 +211,16 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
-    write_json_atomic(os.path.join(base, "study.json"), doc)
     spreads = run_spreads(study, results_dir) if study.report.ladder else None
-    text = render_study_report(study, rows, doc["figures"], command, wall_s, early=early, progress=progress,
-                               spreads=spreads)
+    render = lambda generated: render_study_report(study, rows, doc["figures"], command, wall_s,  # noqa: E731
+                                                   generated=generated, early=early, progress=progress,
+                                                   spreads=spreads)
     path = os.path.join(base, "report.md")
-    write_text_atomic(path, text)
+    if keep_unchanged and old and os.path.isfile(path):
+        # nothing new but the time of generation: leave both files as they are
+        same_doc = json.loads(json.dumps(dict(doc, generated=old.get("generated")))) == old
+        if same_doc and render(old.get("generated")) == open(path, encoding="utf-8").read():
+            return path
+    write_json_atomic(os.path.join(base, "study.json"), doc)
+    write_text_atomic(path, render(doc["generated"]))
     return path
