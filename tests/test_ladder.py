@@ -239,6 +239,9 @@ def test_study_report_rewrites_a_ladder_report_from_what_is_on_disk_keeping_comm
     assert json.load(open(res / "tinyladder" / "study.json"))["figures"]["early"] == ["figures/early.png",
                                                                                      "figures/early.pdf"]
     assert not (res / "otherladder").exists()
+    # a checkout without the PDFs (not in git): the figure is kept while its picture is there
+    os.remove(res / "tinyladder" / "figures" / "early.pdf")
+    assert refresh_reports(str(res), str(studies)) == [] and "figures/early.png" in open(path).read()
     # nothing new on disk: neither file is rewritten (the time of generation alone would change)
     stamps = [os.stat(res / "tinyladder" / f).st_mtime_ns for f in ("report.md", "study.json")]
     assert refresh_reports(str(res), str(studies)) == []

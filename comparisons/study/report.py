@@ -188,9 +188,10 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
     old = read_json(os.path.join(base, "study.json")) or {}
     if figures:
         figs = study_figures(study, rows, results_dir, runs_dir, early)
-    else:                                   # not redrawn: the ones drawn before, where still on disk
-        figs = {k: [os.path.join(base, p) for p in v] for k, v in (old.get("figures") or {}).items()
-                if all(os.path.isfile(os.path.join(base, p)) for p in v)}
+    else:                                   # not redrawn: the ones drawn before whose picture (the
+        figs = {k: [os.path.join(base, p) for p in v]     # first file; a PDF beside it is not in git)
+                for k, v in (old.get("figures") or {}).items()     # is still on disk
+                if v and os.path.isfile(os.path.join(base, v[0]))}
     command = command or study_command(study, sets)
     by_case = {r["case"]: r for r in records}
     progress = study_progress(study, results_dir, runs_dir)
