@@ -25,9 +25,14 @@ with the residual in double precision, b − (x − γh J x), until the correcti
 solution, or the next correction predicted from the contraction (|dx_k|²/|dx_{k−1}|) ≤ 1e-6 of it
 (on capsule Jacobians: once). The solves then agree with the double-precision ones to ≲ 1e-6
 relative (7.5e-8 at level 4, 4e-10 at level 3; benchmarks/bench_lu_layout.py, bench_lu.py;
-tests/test_integrators.py), far below the tolerances: the integrator is the same W-method to within them. Without the refinement the single-precision error (~2e-6
-relative at level 2, growing with the condition number of I − γhJ) would make the stages
-inconsistent with the J of their right-hand sides.
+tests/test_integrators.py), far below the tolerances: the integrator is the same W-method to
+within them. Without the refinement the single-precision error (~2e-6 relative at level 2,
+growing with the condition number of I − γhJ) would make the stages inconsistent with the J of
+their right-hand sides.
+
+The LU is taken in W's own memory (factor_transposed: getrf on the Fortran-ordered Wᵀ, solved with
+the transposed solve) rather than on the transposing copy scipy.linalg.lu_factor makes of a
+C-ordered W.
 
 Kept mobility (``mobility_every`` > 0, with a jacobian.CapsuleJacobian): a rebuild after a rejected
 step takes new force Jacobians but the mobility of the last full build, rotated with the body
