@@ -14,8 +14,8 @@ ratio, the largest memory allocated during the call (tracemalloc, which sees num
 and the relative residual |W x − b| / |b| of a solve with each; in single precision also the
 refinements the integrator's mixed solve takes with each (rosenbrock.refined_solve, as
 RosenbrockW._solve) and the refined solution's error against a double-precision solve.
-The capsule: the headline case (curved r_p 4.8, K 0.36, Ca 0.12, C 1, deformed as in bench_speed.py), J from
-dynamics.jacobian.velocity_jacobian, h = --h. BLAS threads: --threads (default 1, as a run's LU
+The capsule: the headline case (curved r_p 4.8, K 0.36, Ca 0.12, C 1, deformed as in
+bench_speed.py), J from dynamics.jacobian.velocity_jacobian, h = --h. BLAS threads: --threads (default 1, as a run's LU
 below level 3; a level ≥ 3 run uses its numba threads).
 """
 import argparse
@@ -39,18 +39,16 @@ def jacobian(level):
     return velocity_jacobian(model, x, colors, support), model.velocity(x).ravel()
 
 
-def measure(fn, W, rounds):
-    """(fastest wall s, largest traced allocation in bytes, factors of the last call)."""
-    best, peak, lu = np.inf, 0, None
-    for _ in range(rounds):
-        A = W.copy()
-        tracemalloc.start()
-        t0 = time.perf_counter()
-        lu = fn(A)
-        best = min(best, time.perf_counter() - t0)
-        peak = max(peak, tracemalloc.get_traced_memory()[1])
-        tracemalloc.stop()
-    return best, peak, lu
+def measure(fn, W):
+    """One factorisation of a fresh copy of W: (wall s, largest traced allocation in bytes, factors)."""
+    A = W.copy()
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    lu = fn(A)
+    wall = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return wall, peak, lu
 
 
 def main():
@@ -78,7 +76,7 @@ def main():
                 for _ in range(a.rounds):          # alternate the two, one round each per pass
                     for name, fn in (("copy", lambda A: sla.lu_factor(A, overwrite_a=True, check_finite=False)),
                                      ("in place", factor_transposed)):
-                        t, m, lu = measure(fn, W, 1)
+                        t, m, lu = measure(fn, W)
                         old = rows.get(name, (np.inf, 0, None))
                         rows[name] = (min(t, old[0]), max(m, old[1]), lu)
             bb = b.astype(dt)

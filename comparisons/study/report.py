@@ -48,16 +48,17 @@ def refresh_reports(results_dir="results", studies_dir=None):
     results_dir, keeping the study's recorded command, settings and figures (none redrawn); one
     where nothing but the time of generation would change is left as it is. Studies not run yet
     (no study.json) are skipped. Returns the paths of the reports rewritten."""
+    studies_dir = studies_dir or default_studies_dir()
     paths = []
-    for study, _, doc in load_entries(results_dir, studies_dir):
-        if study.report.ladder and doc:
-            report = os.path.join(results_dir, study.name, "report.md")
-            before = os.stat(report).st_mtime_ns if os.path.isfile(report) else None
-            paths.append(write_study_outputs(study, results_dir, wall_s=doc.get("last_call_wall_s"),
-                                             figures=False, sets=doc.get("sets") or None,
-                                             command=doc.get("command"), keep_unchanged=True))
-            if os.stat(report).st_mtime_ns == before:
-                paths.pop()                     # left as it was
+    for sid in (list_study_ids(studies_dir) if studies_dir else []):
+        study = load_study(sid, studies_dir)
+        doc = read_json(os.path.join(results_dir, study.name, "study.json")) if study.report.ladder else None
+        if doc:
+            path = write_study_outputs(study, results_dir, wall_s=doc.get("last_call_wall_s"), figures=False,
+                                       sets=doc.get("sets") or None, command=doc.get("command"),
+                                       keep_unchanged=True, studies_dir=studies_dir)
+            if path is not None:
+                paths.append(path)
     return paths
 
 
@@ -172,9 +173,11 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
 
 
 def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=True, runs_dir=None, sets=None,
-                        command=None, keep_unchanged=False):
-    """study.json, study figures and report.md of a study from its cases' analysis files.
-    keep_unchanged: write neither file when nothing but the time of generation would change."""
+                        command=None, keep_unchanged=False, studies_dir=None):
+    """study.json, study figures and report.md of a study from its cases' analysis files; returns
+    the report's path. keep_unchanged: write neither file (and return None) when nothing but the
+    time of generation would change. studies_dir: where the other studies are (a ladder's
+    run-to-run spreads, run_spreads; default the project's studies/)."""
     runs_dir = runs_dir or results_dir
     base = os.path.join(results_dir, study.name)
     os.makedirs(base, exist_ok=True)
@@ -212,7 +215,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
-    spreads = run_spreads(study, results_dir) if study.report.ladder else None
+    spreads = run_spreads(study, results_dir, studies_dir) if study.report.ladder else None
     render = lambda generated: render_study_report(study, rows, doc["figures"], command, wall_s,  # noqa: E731
                                                    generated=generated, early=early, progress=progress,
                                                    spreads=spreads)
@@ -221,7 +224,7 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
         # nothing new but the time of generation: leave both files as they are
         same_doc = json.loads(json.dumps(dict(doc, generated=old.get("generated")))) == old
         if same_doc and render(old.get("generated")) == open(path, encoding="utf-8").read():
-            return path
+            return None
     write_json_atomic(os.path.join(base, "study.json"), doc)
     write_text_atomic(path, render(doc["generated"]))
     return path
