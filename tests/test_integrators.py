@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bim_capsule.dynamics.rosenbrock import GAMMA, RosenbrockW, factor_transposed, solve_factored
+from bim_capsule.dynamics.rosenbrock import (GAMMA, REFINE_PREDICT, RosenbrockW, factor_transposed,
+                                             refined_solve, solve_factored)
 from bim_capsule.dynamics.ab2 import AB2, hermite
 
 
@@ -157,7 +158,6 @@ def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
     """The single-precision LU alone solves (I − γhJ) k = b to ~3e-5 relative here; refined with
     double-precision residuals the solve converges linearly, by that factor per refinement: one
     refinement (its predicted next correction is ≤ REFINE_PREDICT) leaves ≈ (3e-5)² (measured 1.1e-9)."""
-    import scipy.linalg as sla
     L, g, x0 = _stiff_linear()
     steppers = {p: RosenbrockW(g, lambda x: L, lu_precision=p) for p in ("double", "mixed")}
     b = np.random.default_rng(0).normal(size=len(L))
@@ -171,7 +171,6 @@ def test_mixed_precision_lu_solves_to_double_precision_by_refinement():
     err = lambda v: np.abs(v - ref).max() / np.abs(ref).max()    # noqa: E731
     print(f"single-precision LU: unrefined {err(unrefined):.1e}, refined {err(sol['mixed']):.1e}")
     assert steppers["mixed"]._lu_factors[0].dtype == np.float32
-    from bim_capsule.dynamics.rosenbrock import REFINE_PREDICT, refined_solve
     assert err(unrefined) > 1e-8 and err(sol["mixed"]) < min(10 * err(unrefined) ** 2, REFINE_PREDICT)
     s = steppers["mixed"]
     _, k = refined_solve(lambda v: solve_factored(s._lu(0.2), v), lambda v: v - 0.2 * GAMMA * (L @ v), b)
