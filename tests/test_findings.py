@@ -236,6 +236,44 @@ def test_the_mesh_row_counts_the_run_to_run_spread_of_the_coarse_level():
     assert mesh_convergence(case_records(alone))[2] == (("s", 0.36, 3, "not converged"),)
 
 
+def test_a_level_with_two_runs_counts_their_spread_where_it_is_larger_than_the_borrowed_one():
+    """Two level-3 runs of one start 0.41 apart (the energy scheme's C = 50: 1.19 and 1.60) scatter
+    far more than level 2's three repeats (s.d. 0.2 here): the mesh row counts the pair's s.d.
+    (0.29) at level 3, not level 2's, and the level-2 → 3 change is no longer significant; a pair
+    that scatters less than the borrowed spread leaves the borrowed one; three runs give a spread."""
+    from comparisons.study.findings import cases_at_C, counted_spread, mesh_convergence
+    assert counted_spread(0.1, 0.5, 0.2) == (0.1, "own")
+    assert counted_spread(None, 0.5, 0.2) == (0.5, "pair")
+    assert counted_spread(None, 0.05, 0.2) == (0.2, "other")
+    assert counted_spread(None, 0.05, None) == (0.05, "pair")
+    assert counted_spread(None, None, None) == (None, None)
+
+    def with_level3(*c_effs):
+        ent = _repeat_entries(1.2)
+        for i, v in enumerate(c_effs):   # level-3 runs of the start β = 0.5, 0.5° apart in α
+            ent[0][1].append((SimpleNamespace(name=f"L3-{i}", overrides={}),
+                              analysis(C=50.0, level=3, alpha=math.radians(0.5 * i), C_eff=v,
+                                       C_eff_se=0.01), {}))
+        return cases_at_C(case_records(ent), 50.0)
+    one = with_level3(1.6)
+    assert one[-1]["run_to_run"] is None and one[-1]["run_pair"] is None
+    # one level-3 run at 1.6: +0.6 over 0.2√2 (level 2's spread taken alike) = +2.1σ
+    assert "+2.1σ" in mesh_convergence(one)[0]
+    recs = with_level3(1.6, 1.19)
+    l3 = [r for r in recs if r["level"] == 3]
+    assert all(r["run_to_run"] is None and r["run_pair"]["n"] == 2 for r in l3)
+    sd = float(np.std([1.6, 1.19], ddof=1))
+    assert l3[0]["run_pair"]["sd"] == pytest.approx(sd, rel=1e-12)
+    text = mesh_convergence(recs)[0]
+    z = 0.6 / math.sqrt(2 * 0.01 ** 2 + 0.2 ** 2 + sd ** 2)
+    assert f"{z:+.1f}σ" in text and "0.29 (level 3, its two runs)" in text and "0.2 (level 2)" in text
+    # a pair 0.02 apart: level 2's spread is counted at level 3, as without the pair
+    assert "taken alike at level 3" in mesh_convergence(with_level3(1.6, 1.62))[0]
+    # three level-3 runs: their own spread, no pair
+    three = [r for r in with_level3(1.6, 1.19, 1.4) if r["level"] == 3]
+    assert three[0]["run_to_run"]["n"] == 3 and three[0]["run_pair"] is None
+
+
 def test_answers_resting_on_an_unconverged_level_2_say_so_with_the_finer_level_beside_them():
     """Issue 19: where the mesh row finds level 2 not converged, each other answer that uses a
     level-2 case of that model carries the level-3 value; a converged level 2 adds nothing."""

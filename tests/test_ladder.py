@@ -299,6 +299,37 @@ def test_the_ladder_counts_the_run_to_run_spread_where_repeats_give_one():
     assert with_spread(g, "C_eff", spreads)[1:4] == ([np.hypot(0.0045, 0.21), 0.1], [0.21, None], [False, True])
 
 
+def test_a_level_whose_own_two_runs_scatter_more_takes_their_spread_not_the_borrowed_one():
+    """The ladder's energy-scheme C = 50 numbers (session 23): level 2 has three runs of the start
+    (s.d. of C_eff 0.064), level 3 two (1.192 and 1.604: s.d. 0.29). Borrowing level 2's spread, the
+    change −0.42 was "not by level 3" (2.5σ); with level 3's own pair it is undecided (1.3σ). A pair
+    closer together than the borrowed spread keeps the borrowed one ("*")."""
+    from comparisons.study.findings import physics_key
+    from comparisons.study.ladder import level_spreads, with_spread
+    from comparisons.study.verdict import verdict_lines
+    par = dict(C=50.0, shape="curved", r_p=4.8, K=0.36, Ca=0.12, orbit_class="kayaking",
+               bending_scheme="energy")
+    mk = lambda lv, **s: (SimpleNamespace(name=f"L{lv}", overrides={"capsule.level": lv}),   # noqa: E731
+                          dict(par, level=lv, **s), {})
+    rows = [mk(2, C_eff=1.615, C_eff_se=0.14), mk(3, C_eff=1.192, C_eff_se=0.018)]
+    g = [(lv, c, s) for lv, (c, s, _) in zip((2, 3), rows)]
+    pair = float(np.std([1.192, 1.604], ddof=1))
+    spreads = lambda sd3: {physics_key(rows[0][1]): {"n": 3, "by_key": {"C_eff": 0.064}},   # noqa: E731
+                           physics_key(rows[1][1]): {"n": 2, "by_key": {"C_eff": sd3}}}
+    assert level_spreads(g, "C_eff", spreads(pair)) == ([0.064, pair], ["own", "pair"])
+    vals, ses, sds, _ = with_spread(g, "C_eff", spreads(pair))
+    assert ses == pytest.approx([np.hypot(0.14, 0.064), np.hypot(0.018, pair)], rel=1e-12)
+    text = "\n".join(ladder_lines(rows, spreads=spreads(pair)))
+    assert "| C_eff | 1.615 ± 0.14 (± 0.064 runs) | 1.192 ± 0.018 (± 0.29 runs†) | -1.3 |" in text
+    row = lambda sp: next(l for l in verdict_lines(rows, None, (), spreads=sp) if l.startswith("| all"))  # noqa: E731
+    assert "| undecided: last change 35 % ± 28 % |" in row(spreads(pair))
+    borrowed = {physics_key(rows[0][1]): {"n": 3, "by_key": {"C_eff": 0.064}}}
+    assert "| not by level 3: last change 35 % (2.5σ) |" in row(borrowed)
+    # a pair 0.02 apart scatters less than level 2's repeats: the borrowed 0.064 at level 3 ("*")
+    assert level_spreads(g, "C_eff", spreads(0.014)) == ([0.064, 0.064], ["own", "other"])
+    assert "(± 0.064 runs*) | -2.5 |" in "\n".join(ladder_lines(rows, spreads=spreads(0.014)))
+
+
 def test_class_verdict():
     from comparisons.study.verdict import class_verdict
     assert class_verdict([(2, "kayaking"), (3, "kayaking")]) == "kayaking from level 2"

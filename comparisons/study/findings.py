@@ -36,7 +36,8 @@ def case_records(entries):
     t0, t1 (window, γ̇t), cls (orbit class), s (the analysis dict), numerics (True when the case
     overrides a run.* setting other than the tolerance, e.g. an opt-in speed-up), signature
     (state.run_signature: equal for the same deterministic run), copied (a copy of another
-    study's run), run_to_run (run_to_run's spread at the case's physical parameters, or None)."""
+    study's run), run_to_run (run_to_run's spread at the case's physical parameters from at least
+    MIN_REPEATS runs, or None), run_pair (the same from two runs only, or None: see counted_spread)."""
     out = []
     for study, rows, _ in entries:
         for c, s, info in rows:
@@ -53,9 +54,11 @@ def case_records(entries):
                         "t0": win[0], "t1": win[1], "cls": s.get("orbit_type"), "s": s,
                         "numerics": numerics, "signature": run_signature(info),
                         "copied": bool((info or {}).get("copied_from"))})
-    spread = run_to_run(out)
+    spread = run_to_run(out, min_runs=2)
     for r in out:
-        r["run_to_run"] = spread.get(_physics_key(r))
+        e = spread.get(_physics_key(r))
+        full = e is not None and e["n"] >= MIN_REPEATS
+        r["run_to_run"], r["run_pair"] = (e if full else None), (None if full else e)
     return out
 
 
@@ -70,14 +73,14 @@ def physics_key(s):
             s.get("bending_scheme", "meyer"))
 
 
-def run_to_run(recs):
+def run_to_run(recs, min_runs=MIN_REPEATS):
     """How far one start's long-time C_eff moves between runs that differ only in numerics (the
     tolerance, an opt-in speed-up, the Jacobian) or by a start at most REPEAT_DEG away: perturbations
     of the size of the discretisation, which an orbit sensitive to them turns into different
     long-time orbits (c50-robustness). Among the long-time cases with a C_eff at one set of physical
     parameters (numerics variants included; copies and runs with the same signature counted once),
-    the largest set of starts within REPEAT_DEG of one case's start with at least MIN_REPEATS
-    distinct runs gives the sample standard deviation of their C_eff ("sd") and of their ℓ_eff
+    the largest set of starts within REPEAT_DEG of one case's start with at least min_runs
+    distinct runs (default MIN_REPEATS; 2 also gives the pairs that counted_spread weighs) gives the sample standard deviation of their C_eff ("sd") and of their ℓ_eff
     ("sd_l", None unless every one has an ℓ_eff), and "by_key": that of each of SPREAD_KEYS that
     every one of them has. Returns {physics key: {"sd", "sd_l", "by_key", "n", "cases"}};
     parameters without such a set are absent."""
@@ -98,7 +101,7 @@ def run_to_run(recs):
                     distinct.setdefault(r["signature"] or (r["study"], r["case"]), r)
             if len(distinct) > len(best):
                 best = list(distinct.values())
-        if len(best) >= MIN_REPEATS:
+        if len(best) >= max(2, min_runs):
             by_key = {}
             for k in SPREAD_KEYS:
                 xs = [value_se(r["s"], k)[0] for r in best]
@@ -107,6 +110,21 @@ def run_to_run(recs):
             out[key] = {"sd": by_key["C_eff"], "sd_l": by_key.get("l_eff"), "by_key": by_key,
                         "n": len(best), "cases": [f"{r['study']}/{r['case']}" for r in best]}
     return out
+
+
+def counted_spread(full, pair, other):
+    """The run-to-run spread (a standard deviation, units of the quantity) to count at one mesh level,
+    and where it comes from: full, its own from at least MIN_REPEATS runs ("own"); else the larger of
+    pair, the standard deviation of its own two runs ("pair"), and other, the spread of the nearest
+    level with MIN_REPEATS runs ("other"). A 2-run standard deviation is too uncertain (one degree of
+    freedom) to make an error smaller than another level's, but one that is larger shows that this
+    level scatters more than the borrowed spread says (the energy scheme's C = 50 at level 3: two
+    starts 1° apart 0.41 apart in C_eff against level 2's spread 0.064). (None, None) without any."""
+    if full is not None:
+        return full, "own"
+    if pair is not None and (other is None or pair > other):
+        return pair, "pair"
+    return (other, "other") if other is not None else (None, None)
 
 
 def value_se(s, key):
@@ -440,8 +458,9 @@ def mesh_pairs(recs):
     (records), v_lo, e_lo, v_hi, e_hi (C_eff or its folded fit, and s.e.), folded_lo, folded_hi,
     pct (100 (v_hi − v_lo)/v_lo), and, when both have an error, se (the difference's error: both
     s.e. and each level's run-to-run spread in quadrature), z (the difference over se), sd_lo, sd_hi
-    (the spreads used; a level without repeats taken to scatter as the other one does) and
-    converged (|z| ≤ Z_SIGNIFICANT)."""
+    (the spreads used, counted_spread: a level without MIN_REPEATS runs taken to scatter as the
+    other one does, or as its own two runs do where that is more), src_lo, src_hi (their sources:
+    "own", "pair", "other" or None) and converged (|z| ≤ Z_SIGNIFICANT)."""
     groups = {}
     for r in recs:
         if r["level"] is not None:
@@ -460,12 +479,14 @@ def mesh_pairs(recs):
             c = {"lo": lo, "hi": hi, "v_lo": v_lo, "e_lo": e_lo, "v_hi": v_hi, "e_hi": e_hi,
                  "folded_lo": f_lo, "folded_hi": f_hi, "pct": 100.0 * (v_hi - v_lo) / v_lo}
             if e_hi is not None and e_lo is not None:
-                sd_lo = (lo.get("run_to_run") or {}).get("sd")
-                sd_hi = (hi.get("run_to_run") or {}).get("sd")
-                sd_lo, sd_hi = (sd_lo if sd_lo is not None else sd_hi), (sd_hi if sd_hi is not None else sd_lo)
+                full = [(r.get("run_to_run") or {}).get("sd") for r in (lo, hi)]
+                pair = [(r.get("run_pair") or {}).get("sd") for r in (lo, hi)]
+                (sd_lo, src_lo), (sd_hi, src_hi) = (counted_spread(full[0], pair[0], full[1]),
+                                                    counted_spread(full[1], pair[1], full[0]))
                 c["se"] = math.sqrt(e_hi ** 2 + e_lo ** 2 + (sd_lo or 0.0) ** 2 + (sd_hi or 0.0) ** 2)
                 c["z"] = (v_hi - v_lo) / c["se"] if c["se"] else math.copysign(math.inf, v_hi - v_lo)
-                c.update(sd_lo=sd_lo, sd_hi=sd_hi, converged=abs(c["z"]) <= Z_SIGNIFICANT)
+                c.update(sd_lo=sd_lo, sd_hi=sd_hi, src_lo=src_lo, src_hi=src_hi,
+                         converged=abs(c["z"]) <= Z_SIGNIFICANT)
             comps.append(c)
         out.append((k, g, vals, comps))
     return out
@@ -494,10 +515,7 @@ def mesh_convergence(recs):
                 parts.append(f"level {hi} − {lo}: {c['pct']:+.0f} % (no error)")
                 continue
             verdicts.append((k[0], k[3], hi, "converged" if c["converged"] else "not converged"))
-            spread = ("" if c["sd_lo"] is None else
-                      f", with the run-to-run spread {c['sd_lo']:.2g} (level {lo})"
-                      + (f" and {c['sd_hi']:.2g} (level {hi})" if c["hi"].get("run_to_run") else
-                         f", taken alike at level {hi}"))
+            spread = _spread_pair_text(c, lo, hi)
             # within its errors is not within 5 %: the change plus 2σ of it must be (verdict.py)
             band = abs(c["v_hi"] - c["v_lo"]) + Z_RESOLVED * c["se"]
             five = (f"within {REL_TOL:.0%}: shown" if band <= REL_TOL * abs(c["v_hi"]) else
@@ -508,6 +526,19 @@ def mesh_convergence(recs):
         texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
                      + "; ".join(parts))
     return "; ".join(texts), used, (tuple(verdicts) or None)
+
+
+def _spread_pair_text(c, lo, hi):
+    """", with the run-to-run spread …" of one mesh comparison c (mesh_pairs), naming the source
+    of each level's spread (counted_spread); "" without one."""
+    if c["src_lo"] == "own" and c["src_hi"] == "other":
+        return f", with the run-to-run spread {c['sd_lo']:.2g} (level {lo}), taken alike at level {hi}"
+    if c["src_hi"] == "own" and c["src_lo"] == "other":
+        return f", with the run-to-run spread {c['sd_hi']:.2g} (level {hi}), taken alike at level {lo}"
+    source = {"own": "", "pair": ", its two runs", "other": ", the other level's"}
+    parts = [f"{sd:.2g} (level {lv}{source[src]})"
+             for sd, src, lv in ((c["sd_lo"], c["src_lo"], lo), (c["sd_hi"], c["src_hi"], hi)) if sd is not None]
+    return ", with the run-to-run spread " + " and ".join(parts) if parts else ""
 
 
 def _model_key(r):

@@ -18,8 +18,9 @@ analysis; the statistical error of a finite window, not the discretisation error
 Where repeats of one start at a level's physical parameters give a run-to-run spread of C_eff,
 ℓ_eff, Δθ±/θ̄ or C_b (findings.run_to_run: runs that differ only in numerics or by a start ≤ 2°
 away, in any study), that spread is part of σ_L, in quadrature, as in the Findings' mesh
-comparison: a level without repeats is taken to scatter as the nearest level with them does. One
-run's sub-window error alone understates how far another run of the same case lands.
+comparison: a level without MIN_REPEATS such runs is taken to scatter as the nearest level with them
+does, or as its own two runs do where they differ more (findings.counted_spread). One run's
+sub-window error alone understates how far another run of the same case lands.
 
 The reference for "converged to 5 %" is q_∞ when there is one, else the finest level's value; a
 level is converged when |q_L − q_ref| ≤ 5 % of |q_ref| and the finest difference is resolved or
@@ -30,7 +31,7 @@ import math
 
 import numpy as np
 
-from .findings import physics_key, value_or_folded as value
+from .findings import MIN_REPEATS, counted_spread, physics_key, value_or_folded as value
 
 REL_TOL = 0.05                # "converged to 5 %"
 Z_RESOLVED = 2.0              # a difference is resolved beyond this many standard errors
@@ -62,26 +63,40 @@ def ladder_groups(rows, axis="capsule.level"):
     return out
 
 
-def own_spread(spreads, s, key):
-    """The run-to-run spread of quantity key at the physical parameters of analysis s, or None."""
-    return (((spreads or {}).get(physics_key(s)) or {}).get("by_key") or {}).get(key)
+def own_spread(spreads, s, key, pair=False):
+    """The run-to-run spread of quantity key at the physical parameters of analysis s from at least
+    findings.MIN_REPEATS runs (pair=True: from two runs only; an entry without "n" counts as full),
+    or None."""
+    e = (spreads or {}).get(physics_key(s)) or {}
+    if (e.get("n", MIN_REPEATS) < MIN_REPEATS) != pair:
+        return None
+    return (e.get("by_key") or {}).get(key)
+
+
+def level_spreads(g, key, spreads=None):
+    """(sds, sources) per level of a group g [(level, case, analysis)] for quantity key: the
+    run-to-run spread counted at each level and where it comes from (findings.counted_spread: "own"
+    from MIN_REPEATS runs, "pair" its own two runs where they scatter more than the nearest level's,
+    "other" the nearest level's with MIN_REPEATS runs), None for a folded value or without any."""
+    folded = [value(s, key)[2] for _, _, s in g]
+    own = [None if f else own_spread(spreads, s, key) for (_, _, s), f in zip(g, folded)]
+    pair = [None if f else own_spread(spreads, s, key, pair=True) for (_, _, s), f in zip(g, folded)]
+    have = [i for i, d in enumerate(own) if d is not None]
+    out = [(None, None) if f else
+           counted_spread(own[i], pair[i], own[min(have, key=lambda j: abs(j - i))] if have else None)
+           for i, f in enumerate(folded)]
+    return [d for d, _ in out], [src for _, src in out]
 
 
 def with_spread(g, key, spreads=None):
     """(vals, ses, sds, folded) per level of a group g [(level, case, analysis)] for quantity key:
     ses the sub-window standard errors with the run-to-run spread sds in quadrature where
-    ``spreads`` ({findings.physics_key: run_to_run entry}) has one for a level's parameters
-    (findings.SPREAD_KEYS: C_eff, ℓ_eff, Δθ±/θ̄, C_b; not for a folded value); a level without one
-    takes the nearest level's; sds is all None when no level has one (ses then the sub-window
-    errors)."""
+    ``spreads`` ({findings.physics_key: run_to_run entry}) gives one for a level (level_spreads;
+    findings.SPREAD_KEYS: C_eff, ℓ_eff, Δθ±/θ̄, C_b; not for a folded value); sds None where none
+    (ses then the sub-window errors)."""
     vs = [value(s, key) for _, _, s in g]
     vals, ses, folded = [v for v, _, _ in vs], [e for _, e, _ in vs], [f for _, _, f in vs]
-    own = [None if f else own_spread(spreads, s, key) for (_, _, s), f in zip(g, folded)]
-    have = [i for i, d in enumerate(own) if d is not None]
-    if not have:
-        return vals, ses, [None] * len(g), folded
-    sds = [None if f else (d if d is not None else own[min(have, key=lambda j: abs(j - i))])
-           for i, (d, f) in enumerate(zip(own, folded))]
+    sds, _ = level_spreads(g, key, spreads)
     ses = [e if e is None or d is None else math.hypot(e, d) for e, d in zip(ses, sds)]
     return vals, ses, sds, folded
 
@@ -147,11 +162,15 @@ def _pm(v, se, spec=".4g"):
     return f"{v:{spec}}" + ("" if se is None else f" ± {se:.2g}")
 
 
-def spread_cell(v, e, sd, own, folded):
-    """A level's cell: value ± sub-window s.e., the run-to-run spread beside it ("*": the nearest
-    level's, this one has no repeats)."""
+MARK = {"own": "", "other": "*", "pair": "†"}     # where a level's run-to-run spread comes from
+
+
+def spread_cell(v, e, sd, source, folded):
+    """A level's cell: value ± sub-window s.e., the run-to-run spread beside it, marked by its
+    source (MARK: "*" the nearest level's, this one has fewer than MIN_REPEATS runs; "†" the
+    standard deviation of this level's own two runs, larger than the nearest level's)."""
     return (_pm(v, e) + (" (folded)" if folded else "")
-            + ("" if sd is None or v is None else f" (± {sd:.2g} runs{'' if own else '*'})"))
+            + ("" if sd is None or v is None else f" (± {sd:.2g} runs{MARK[source]})"))
 
 
 def ladder_lines(rows, axis="capsule.level", spreads=None):
@@ -172,8 +191,10 @@ def ladder_lines(rows, axis="capsule.level", spreads=None):
          f"when its own last change is within {REL_TOL:.0%}), central values only — the verdict section "
          f"below also counts the errors; \"L2 off by\" level 2's distance from the reference in units "
          f"of level 2's own standard error. \"(± s runs)\": the run-to-run spread of the quantity at "
-         f"that level's parameters (repeats of one start with other numerics, any study; \"*\" taken "
-         f"from the nearest level with repeats), in quadrature in every σ of that row.", ""]
+         f"that level's parameters (repeats of one start with other numerics, any study, at least "
+         f"{MIN_REPEATS} runs; \"*\" taken from the nearest level with them; \"†\" the standard deviation "
+         f"of this level's own two runs, where it is larger than the nearest level's), in quadrature in "
+         f"every σ of that row.", ""]
     for label, g in groups.items():
         levels = [lv for lv, _, _ in g]
         classes = ", ".join(f"L{lv} {s.get('orbit_class') or s.get('orbit_type') or '?'}" for lv, _, s in g)
@@ -186,9 +207,9 @@ def ladder_lines(rows, axis="capsule.level", spreads=None):
             if all(v is None for v in vals):
                 continue
             q = sequence(vals, ses)
-            own = [own_spread(spreads, s, key) for _, _, s in g]
-            cells = [spread_cell(v, value(s, key)[1], sd, o is not None, f)
-                     for (_, _, s), v, sd, o, f in zip(g, vals, sds, own, folded)]
+            _, sources = level_spreads(g, key, spreads)
+            cells = [spread_cell(v, value(s, key)[1], sd, src, f)
+                     for (_, _, s), v, sd, src, f in zip(g, vals, sds, sources, folded)]
             dz = ", ".join("–" if d is None or sd in (None, 0) else f"{d / sd:+.1f}" for d, sd, _ in q["diffs"])
             ref = q["ref"]
             l2 = next((i for i, lv in enumerate(levels) if lv == 2), None)

@@ -37,9 +37,10 @@ def load_entries(results_dir, studies_dir=None):
 
 def run_spreads(study, results_dir, studies_dir=None):
     """The run-to-run spreads (findings.run_to_run) over every study's cases, with this study's own
-    rows in place of any study of the same name: {findings.physics_key: entry}."""
+    rows in place of any study of the same name: {findings.physics_key: entry}, pairs of runs
+    included (entry "n" 2; ladder.level_spreads weighs them)."""
     entries = [e for e in load_entries(results_dir, studies_dir) if e[0].name != study.name]
-    return run_to_run(case_records(entries + [(study, study_rows(study, results_dir), None)]))
+    return run_to_run(case_records(entries + [(study, study_rows(study, results_dir), None)]), min_runs=2)
 
 
 def refresh_reports(results_dir="results", studies_dir=None):
