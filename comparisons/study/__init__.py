@@ -43,6 +43,8 @@ S; S.load_study(...)`):
                  (DRIFT_SIGNIFICANT, TREND_SIGNIFICANT)
     ladder.py    mesh convergence of the analysed answers: ladder_groups, sequence (order,
                  Richardson), with_spread (the run-to-run spread in the errors), ladder_lines
+    ensemble.py  mesh convergence of the means over repeats of one start: ensemble_groups, welch
+                 (Welch's comparison of two levels' means), ensemble_lines
     early.py     short-time mesh convergence of the trajectories: extract_early, refresh_early,
                  read_early (CASE/early.h5), early_table, early_lines
     plots.py     study figures: plot_map, plot_convergence, plot_overview, plot_early, study_figures
