@@ -65,3 +65,23 @@ def test_the_section_compares_the_levels_means_with_their_scatter():
     assert "L2→L3: change not shown" in close.split("| C_eff")[1].splitlines()[0]
     one_level = _spreads([1.0, 1.2], [])
     assert ensemble_groups(one_level) == {} and "No physical parameters" in ensemble_lines(one_level)[0]
+
+
+def test_the_findings_mesh_row_and_caveats_use_the_means_of_the_repeats():
+    """The Findings' mesh row gives the means' comparison; a change shown (p < 0.05) puts the caveat
+    beside the level-2 answers of that model, one within the scatter does not."""
+    from comparisons.study.findings import level2_caveats, mesh_convergence
+
+    def recs(level3):
+        rows = _runs(2, [1.0, 1.2, 0.8]) + _runs(3, level3)
+        return case_records([(SimpleNamespace(name="s"), rows, None)])
+    text, used, _ = mesh_convergence(recs([1.5, 1.6, 1.4]))
+    w = welch((1.0, 0.2, 3), (1.5, 0.1, 3))
+    assert (f"level 3 1.5 ± 0.058 [3 runs] against 1 ± 0.12 [3 runs] at level 2, +50 %, t +{w['t']:.1f} "
+            f"(ν {w['nu']:.1f}), p {w['p']:.2g}: the mesh moves the mean long-time orbit") in text
+    assert len(used) == 6 and len({id(r) for r in used}) == 6
+    cav = level2_caveats(recs([1.5, 1.6, 1.4]))
+    assert list(cav) == [("curved", 4.8, 0.36, 0.12, 50.0, "meyer")]
+    assert "the mean C_eff over repeats of one start moves" in cav[("curved", 4.8, 0.36, 0.12, 50.0, "meyer")]
+    assert "no change of the mean shown" in mesh_convergence(recs([1.1, 1.3, 0.9]))[0]
+    assert level2_caveats(recs([1.1, 1.3, 0.9])) == {}

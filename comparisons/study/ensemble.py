@@ -58,6 +58,23 @@ def welch(a, b):
             "t95": float(stats.t.ppf(0.975, nu))}
 
 
+def level_changes(spreads, key="C_eff"):
+    """The change of quantity key's mean between successive levels of each group (ensemble_groups):
+    [{"model": (C, shape, r_p, K, Ca, bending), "lo", "hi" (levels), "a", "b" ((mean, s.d., n) of
+    each), "cases_lo", "cases_hi", and welch's "d", "se", "nu", "t", "p", "t95"}]; levels without
+    the quantity are skipped."""
+    out = []
+    for k, g in ensemble_groups(spreads).items():
+        have = [(lv, e) for lv, e in g
+                if key in e["mean_by_key"] and key in (e.get("by_key") or {})]
+        for (la, ea), (lb, eb) in zip(have, have[1:]):
+            a = (ea["mean_by_key"][key], ea["by_key"][key], ea["n"])
+            b = (eb["mean_by_key"][key], eb["by_key"][key], eb["n"])
+            out.append(dict(welch(a, b), model=k, lo=la, hi=lb, a=a, b=b, cases_lo=ea["cases"],
+                            cases_hi=eb["cases"]))
+    return out
+
+
 def _label(k):
     C, shape, r_p, K, Ca, bending = k
     return f"C = {C:g}, {bending} bending, {shape} r_p {r_p:g}, K {K:g}, Ca {Ca:g}"

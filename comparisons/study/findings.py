@@ -503,9 +503,10 @@ def mesh_convergence(recs):
     rule, comparisons/study/verdict.py)."""
     from .ladder import REL_TOL, Z_RESOLVED          # ladder imports this module
     pairs = mesh_pairs(recs)
-    if not pairs:
+    means, means_used = _ensemble_text(recs)
+    if not pairs and not means:
         return "not decided: no case run at two mesh levels", [], None
-    texts, used, verdicts = [], [], []
+    texts, used, verdicts = [], list(means_used), []
     for k, g, vals, comps in pairs:
         used += g
         parts = [f"level {r['level']} ({r['case']}, {r['cls']}): C_eff {_pm(v, e)}" + (" folded" if f else "")
@@ -526,7 +527,46 @@ def mesh_convergence(recs):
                          f"{'agrees within its errors' if c['converged'] else 'is not converged'}; {five})")
         texts.append(f"{k[0]}, K {k[3]:g}, Ca {k[4]:g}, {k[11]} bending, window {k[9]:g}–{k[10]:g}: "
                      + "; ".join(parts))
+    if means:
+        texts.append(means)
+    used = list({id(r): r for r in used}.values())       # each case once
     return "; ".join(texts), used, (tuple(verdicts) or None)
+
+
+def _run_spreads(recs):
+    """{physics_key: run_to_run entry} of the records' repeats (pairs included)."""
+    out = {}
+    for r in recs:
+        e = r.get("run_to_run") or r.get("run_pair")
+        if e:
+            out[_physics_key(r)] = e
+    return out
+
+
+def _mean_change(c):
+    """One level change of a repeats' mean (ensemble.level_changes) as text."""
+    (ma, sa, na), (mb, sb, nb) = c["a"], c["b"]
+    return (f"level {c['hi']} {_pm(mb, sb / math.sqrt(nb))} [{nb} runs] against {_pm(ma, sa / math.sqrt(na))} "
+            f"[{na} runs] at level {c['lo']}, {100 * c['d'] / ma:+.0f} %, t {c['t']:+.1f} (ν {c['nu']:.1f}), "
+            f"p {c['p']:.2g}")
+
+
+def _ensemble_text(recs):
+    """The mesh row's comparison of the means over repeats of one start (comparisons/study/ensemble.py:
+    Welch's test) for C_eff, and the records it rests on; ("", []) without repeats at two levels."""
+    from .ensemble import P_SHOWN, level_changes     # ensemble imports this module
+    changes = level_changes(_run_spreads(recs))
+    if not changes:
+        return "", []
+    names = {f"{r['study']}/{r['case']}": r for r in recs}
+    used, parts = [], []
+    for c in changes:
+        used += [names[n] for n in c["cases_lo"] + c["cases_hi"] if n in names]
+        C, shape, r_p, K, Ca, bending = c["model"]
+        parts.append(f"K {K:g}, Ca {Ca:g}, {bending} bending: {_mean_change(c)}: "
+                     + ("the mesh moves the mean long-time orbit (change shown)" if c["p"] < P_SHOWN else
+                        "no change of the mean shown"))
+    return "means over repeats of one start (Welch's test, ladder report): " + "; ".join(parts), used
 
 
 def _spread_pair_text(c, lo, hi):
@@ -550,8 +590,9 @@ def _model_key(r):
 def level2_caveats(recs):
     """Where the mesh comparison says level 2 is not converged: {model key (_model_key): the text
     to put beside every level-2 answer of that model — the finer level's C_eff beside level 2's,
-    and the cases compared}. Models whose level 2 agrees with the finer level, or that were not
-    compared, are absent."""
+    and the cases compared}; also where the mean C_eff over repeats of one start changes from level
+    2 to 3 (Welch's p < ensemble.P_SHOWN). Models whose level 2 agrees with the finer level, or that
+    were not compared, are absent."""
     out = {}
     for _, _, _, comps in mesh_pairs(recs):
         for c in comps:
@@ -563,6 +604,12 @@ def level2_caveats(recs):
                 f"level {hi['level']} gives C_eff {_pm(c['v_hi'], c['e_hi'])}{fold(c['folded_hi'])} "
                 f"({hi['study']}/{hi['case']}) against {_pm(c['v_lo'], c['e_lo'])}{fold(c['folded_lo'])} "
                 f"at level 2 ({lo['study']}/{lo['case']}), {c['pct']:+.0f} %, {c['z']:+.1f}σ")
+    from .ensemble import P_SHOWN, level_changes     # ensemble imports this module
+    for c in level_changes(_run_spreads(recs)):
+        if c["lo"] == 2 and c["p"] < P_SHOWN:
+            C, shape, r_p, K, Ca, bending = c["model"]
+            out.setdefault((shape, r_p, K, Ca, C, bending), []).append(
+                f"the mean C_eff over repeats of one start moves: {_mean_change(c)}")
     return {k: "; ".join(v) for k, v in out.items()}
 
 
