@@ -25,14 +25,15 @@ def test_welch_is_scipys_unequal_variance_t_test():
     assert welch((1.0, 0.0, 2), (1.0, 0.0, 2))["p"] == 1.0
 
 
-def _runs(level, c_effs, alpha0=0.5):
+def _runs(level, c_effs, alpha0=0.5, bending="meyer"):
     """Analysis rows of runs of one start (starts 0.5° apart in α) at one level."""
     rows = []
     for i, v in enumerate(c_effs):
         s = {"C": 50.0, "K": 0.36, "Ca": 0.12, "shape": "curved", "r_p": 4.8, "level": level,
+             "bending_scheme": bending,
              "rtol": 1e-4, "alpha": np.radians(alpha0 + 0.5 * i), "beta": 0.5, "window": [750.0, 1500.0],
              "orbit_type": "kayaking", "C_eff": v, "C_eff_se": 0.01, "l_eff": 3.2, "l_eff_se": 0.01}
-        rows.append((SimpleNamespace(name=f"L{level}-{i}", overrides={}), s, {}))
+        rows.append((SimpleNamespace(name=f"L{level}-{bending}-{i}", overrides={}), s, {}))
     return rows
 
 
@@ -85,3 +86,22 @@ def test_the_findings_mesh_row_and_caveats_use_the_means_of_the_repeats():
     assert "the mean C_eff over repeats of one start moves" in cav[("curved", 4.8, 0.36, 0.12, 50.0, "meyer")]
     assert "no change of the mean shown" in mesh_convergence(recs([1.1, 1.3, 0.9]))[0]
     assert level2_caveats(recs([1.1, 1.3, 0.9])) == {}
+
+
+def test_the_bending_schemes_are_compared_level_by_level():
+    """Meyer 1.0, 1.2, 0.8 against energy 1.6, 1.7, 1.5 at level 2 (+60 %: differ); 1.5, 1.6, 1.4
+    against 1.55, 1.45, 1.5 at level 3 (no difference shown); a level with one scheme only has no row."""
+    from comparisons.study.ensemble import scheme_groups, scheme_lines
+    rows = (_runs(2, [1.0, 1.2, 0.8]) + _runs(2, [1.6, 1.7, 1.5], bending="energy")
+            + _runs(3, [1.5, 1.6, 1.4]) + _runs(3, [1.55, 1.45, 1.5], bending="energy") + _runs(4, [1.5, 1.52]))
+    spreads = run_to_run(case_records([(SimpleNamespace(name="s"), rows, None)]), min_runs=2)
+    g = scheme_groups(spreads)
+    assert list(g) == [(50.0, "curved", 4.8, 0.36, 0.12)] and sorted(g[(50.0, "curved", 4.8, 0.36, 0.12)]) == [2, 3]
+    text = "\n".join(scheme_lines(spreads))
+    w2 = welch((1.0, 0.2, 3), (1.6, 0.1, 3))
+    assert (f"| C_eff | 2 | 1 ± 0.12 [3] | 1.6 ± 0.058 [3] | +60.0 % (+{w2['t']:.1f}, {w2['nu']:.1f}, "
+            f"{w2['p']:.2g}); differ |") in text and w2["p"] < 0.05
+    assert "| C_eff | 3 | 1.5 ± 0.058 [3] | 1.5 ± 0.029 [3] | +0.0 % (+0.0, 2.9, 1); no difference shown |" in text
+    assert "| C_eff | 4 |" not in text
+    assert scheme_lines(run_to_run(case_records([(SimpleNamespace(name="s"), _runs(2, [1.0, 1.2]), None)]),
+                                   min_runs=2)) == []

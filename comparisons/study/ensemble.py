@@ -5,6 +5,7 @@ convergence, but the mean over the repeats of that start at each level can.
     ensemble_groups(spreads)             the same physics with repeats at two or more levels
     welch(a, b)                          the change of the mean between two levels, its error, p
     ensemble_lines(spreads)              the report section: one table per group
+    scheme_groups, scheme_lines          the bending schemes' means side by side at each level
 
 The repeats of a level are findings.run_to_run's: runs of one start that differ only in numerics
 or by a start at most REPEAT_DEG away, in any study (at least two). For a quantity q with values
@@ -73,6 +74,50 @@ def level_changes(spreads, key="C_eff"):
             out.append(dict(welch(a, b), model=k, lo=la, hi=lb, a=a, b=b, cases_lo=ea["cases"],
                             cases_hi=eb["cases"]))
     return out
+
+
+def scheme_groups(spreads):
+    """{(C, shape, r_p, K, Ca): {level: {bending scheme: entry}}} for the physical parameters with
+    repeats (run_to_run entries with "mean_by_key") of two or more bending schemes at one level."""
+    out = {}
+    for key, e in (spreads or {}).items():
+        if e.get("mean_by_key") and key[5] is not None:
+            out.setdefault(key[:5], {}).setdefault(key[5], {})[key[6]] = e
+    return {k: {lv: s for lv, s in sorted(g.items()) if len(s) >= 2}
+            for k, g in out.items() if any(len(s) >= 2 for s in g.values())}
+
+
+def scheme_lines(spreads):
+    """Markdown lines comparing the bending schemes' means at each level (scheme_groups): per
+    quantity and level, each scheme's mean ± s.e. [runs] and the difference (second − first scheme,
+    in the order meyer, energy) with Welch's t, ν and p."""
+    groups = scheme_groups(spreads)
+    if not groups:
+        return []
+    L = ["The same means, the bending schemes side by side at each level (Welch's test as above): "
+         "whether the answer depends on the discretisation of the bending force, and whether that "
+         "difference shrinks with the mesh.", ""]
+    for k, g in groups.items():
+        C, shape, r_p, K, Ca = k
+        schemes = sorted({b for s in g.values() for b in s}, key=lambda b: (b != "meyer", b))
+        L += [f"**C = {C:g}, {shape} r_p {r_p:g}, K {K:g}, Ca {Ca:g}: {' against '.join(schemes)}**", "",
+              "| quantity | level | " + " | ".join(schemes) + " | difference (t, ν, p) |",
+              "|---" * (len(schemes) + 3) + "|"]
+        for key in SPREAD_KEYS:
+            for lv, s in g.items():
+                st = [(s[b]["mean_by_key"].get(key), (s[b].get("by_key") or {}).get(key), s[b]["n"])
+                      if b in s else (None, None, None) for b in schemes]
+                have = [x for x in st if x[0] is not None and x[1] is not None]
+                if len(have) < 2:
+                    continue
+                cells = ["–" if m is None or sd is None else f"{m:.4g} ± {sd / math.sqrt(n):.2g} [{n}]"
+                         for m, sd, n in st]
+                w = welch(have[0], have[1])
+                diff = (f"{100 * w['d'] / abs(have[0][0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
+                        + ("differ" if w["p"] < P_SHOWN else "no difference shown")) if have[0][0] else "–"
+                L.append(f"| {LABELS[key]} | {lv} | " + " | ".join(cells) + f" | {diff} |")
+        L.append("")
+    return L
 
 
 def _label(k):
