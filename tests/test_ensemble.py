@@ -58,8 +58,8 @@ def test_the_section_compares_the_levels_means_with_their_scatter():
     row = next(line for line in text.splitlines() if line.startswith("| C_eff"))
     assert "| 1 ± 0.12 [3] | 1.5 ± 0.058 [3] |" in row
     assert f"+50.0 % (+{w['t']:.1f}, {w['nu']:.1f}, {w['p']:.2g})" in row
-    assert "change shown" in row and "within 5 % not shown" in row
-    assert "ℓ_eff | 3.2 ± 0 [3] | 3.2 ± 0 [3] | +0.0 % (+0.0, inf, 1) | L2→L3: change not shown; within 5 % |" \
+    assert "change shown" in row and "within 5% not shown" in row
+    assert "ℓ_eff | 3.2 ± 0 [3] | 3.2 ± 0 [3] | +0.0 % (+0.0, inf, 1) | L2→L3: change not shown; within 5% |" \
         in text
     # the same means closer together than their scatter: not shown
     close = "\n".join(ensemble_lines(_spreads([1.0, 1.2, 0.8], [1.1, 1.3, 0.9])))

@@ -16,16 +16,16 @@ q_i over the n_L runs of level L (each run's own sub-window noise is in their sc
     ν = σ_d⁴ / Σ σ_L⁴ / (n_L − 1)                                    its degrees of freedom
     t = d / σ_d, p = 2 P(T_ν > |t|)                                  Student's t with ν degrees
 
-A change is shown when p < 0.05; level L is within 5 % when |d| + t_0.975,ν σ_d ≤ 5 % |q̄_(L+1)|
+A change is shown when p < P_SHOWN = 0.05; level L is within 5 % (ladder.REL_TOL) when |d| + t_0.975,ν σ_d ≤ 5 % |q̄_(L+1)|
 (the 95 % band of the change, Student's rather than 2σ: with 2 or 3 runs per level ν is small).
 Pure functions of run_to_run's entries; units those of the quantities.
 """
 import math
 
 from .findings import SPREAD_KEYS
+from .ladder import REL_TOL
 
 P_SHOWN = 0.05               # a change of the mean is shown below this two-sided p-value
-REL_TOL = 0.05               # "within 5 %" (as ladder.REL_TOL)
 LABELS = {"C_eff": "C_eff", "l_eff": "ℓ_eff", "dtheta_plus_rel": "Δθ⁺/θ̄",
           "dtheta_minus_rel": "Δθ⁻/θ̄", "C_b_mean": "C_b"}
 
@@ -160,8 +160,8 @@ def ensemble_lines(spreads):
                                f"{w['p']:.2g})" if a[0] else "–")
                 band = abs(w["d"]) + w["t95"] * w["se"]
                 shown = "shown" if w["p"] < P_SHOWN else "not shown"
-                five = ("within 5 %" if band <= REL_TOL * abs(b[0]) else
-                        f"within 5 % not shown (change + t·σ = {100 * band / abs(b[0]):.0f} %)")
+                five = (f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else
+                        f"within {REL_TOL:.0%} not shown (change + t·σ = {100 * band / abs(b[0]):.0f} %)")
                 verdicts.append(f"L{la}→L{lb}: change {shown}; {five}")
             L.append(f"| {LABELS[key]} | " + " | ".join(cells) + " | " + "; ".join(changes)
                      + " | " + "; ".join(verdicts) + " |")

@@ -80,10 +80,11 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     long-time orbits (c50-robustness). Among the long-time cases with a C_eff at one set of physical
     parameters (numerics variants included; copies and runs with the same signature counted once),
     the largest set of starts within REPEAT_DEG of one case's start with at least min_runs
-    distinct runs (default MIN_REPEATS; 2 also gives the pairs that counted_spread weighs) gives the sample standard deviation of their C_eff ("sd") and of their ℓ_eff
-    ("sd_l", None unless every one has an ℓ_eff), "by_key": that of each of SPREAD_KEYS that
-    every one of them has, and "mean_by_key": their means. Returns {physics key: {"sd", "sd_l", "by_key", "n", "cases"}};
-    parameters without such a set are absent."""
+    distinct runs (default MIN_REPEATS; 2 also gives the pairs that counted_spread weighs) gives
+    the sample standard deviation of their C_eff ("sd") and of their ℓ_eff ("sd_l", None unless
+    every one has an ℓ_eff), "by_key": that of each of SPREAD_KEYS that every one of them has, and
+    "mean_by_key": their means. Returns {physics key: {"sd", "sd_l", "by_key", "mean_by_key", "n",
+    "cases"}}; parameters without such a set are absent."""
     tol = math.radians(REPEAT_DEG)
     groups = {}
     for r in recs:
