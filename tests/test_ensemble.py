@@ -10,6 +10,13 @@ from comparisons.study.ensemble import ensemble_groups, ensemble_lines, welch
 from comparisons.study.findings import case_records, run_to_run
 
 
+def test_rank_p_is_the_exact_mann_whitney_p():
+    from comparisons.study.ensemble import rank_p
+    assert rank_p([1.0, 2.0, 3.0], [4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]) == pytest.approx(2 / 120, rel=1e-12)
+    assert rank_p([1.0, 5.0, 3.0], [4.0, 2.0, 6.0]) == pytest.approx(0.7, rel=1e-12)
+    assert rank_p([], [1.0]) is None
+
+
 def test_welch_is_scipys_unequal_variance_t_test():
     rng = np.random.default_rng(1)
     a, b = rng.normal(1.2, 0.2, 6), rng.normal(1.5, 0.05, 3)
@@ -57,9 +64,10 @@ def test_the_section_compares_the_levels_means_with_their_scatter():
     text = "\n".join(ensemble_lines(spreads))
     row = next(line for line in text.splitlines() if line.startswith("| C_eff"))
     assert "| 1 ± 0.12 [3] | 1.5 ± 0.058 [3] |" in row
-    assert f"+50.0 % (+{w['t']:.1f}, {w['nu']:.1f}, {w['p']:.2g})" in row
+    # the rank test's check: three against three wholly separated runs give its smallest p, 0.1
+    assert f"+50.0 % (+{w['t']:.1f}, {w['nu']:.1f}, {w['p']:.2g}; rank p 0.1)" in row
     assert "change shown" in row and "within 5% not shown" in row
-    assert "ℓ_eff | 3.2 ± 0 [3] | 3.2 ± 0 [3] | +0.0 % (+0.0, inf, 1) | L2→L3: change not shown; within 5% |" \
+    assert "ℓ_eff | 3.2 ± 0 [3] | 3.2 ± 0 [3] | +0.0 % (+0.0, inf, 1; rank p 1) | L2→L3: change not shown; within 5% |" \
         in text
     # the same means closer together than their scatter: not shown
     close = "\n".join(ensemble_lines(_spreads([1.0, 1.2, 0.8], [1.1, 1.3, 0.9])))

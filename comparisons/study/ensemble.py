@@ -4,6 +4,7 @@ convergence, but the mean over the repeats of that start at each level can.
 
     ensemble_groups(spreads)             the same physics with repeats at two or more levels
     welch(a, b)                          the change of the mean between two levels, its error, p
+    rank_p(xs, ys)                       the Mann–Whitney p-value: a check that assumes no normality
     ensemble_lines(spreads)              the report section: one table per group
     scheme_groups, scheme_lines          the bending schemes' means side by side at each level
 
@@ -57,6 +58,16 @@ def welch(a, b):
     t = d / se
     return {"d": d, "se": se, "nu": nu, "t": t, "p": float(2.0 * stats.t.sf(abs(t), nu)),
             "t95": float(stats.t.ppf(0.975, nu))}
+
+
+def rank_p(xs, ys):
+    """Two-sided p-value of the Mann–Whitney rank test of samples xs, ys (exact where scipy can):
+    a check of Welch's p that does not assume normal scatter (the C = 50 orbits fall into
+    clusters); None when either sample is missing."""
+    if not xs or not ys:
+        return None
+    from scipy import stats
+    return float(stats.mannwhitneyu(xs, ys, alternative="two-sided").pvalue)
 
 
 def level_changes(spreads, key="C_eff"):
@@ -137,7 +148,9 @@ def ensemble_lines(spreads):
          "each quantity over those runs ± its standard error s/√n [n runs], s the runs' sample "
          "standard deviation (each run's own window noise is in that scatter). Change: the next "
          "level's mean minus this one's, over its standard error (Welch), with Welch's degrees of "
-         f"freedom ν and the two-sided p-value (Student's t); \"shown\" when p < {P_SHOWN:g}. "
+         f"freedom ν and the two-sided p-value (Student's t); \"shown\" when p < {P_SHOWN:g}; \"rank p\" "
+         "the Mann–Whitney test's, a check that does not assume normal scatter (with 3 and 7 runs "
+         "it is at least 0.017, with 3 and 3 0.1). "
          f"Within {REL_TOL:.0%}: the change plus Student's 97.5 % point times its standard error "
          f"within {REL_TOL:.0%} of the finer level's mean. With 2–3 runs per level ν is small and "
          "the bands wide: this says whether the mesh moves the distribution of long-time orbits "
@@ -147,17 +160,19 @@ def ensemble_lines(spreads):
         runs = "; ".join(f"level {lv}: {', '.join(e['cases'])}" for lv, e in g)
         L += [f"**{_label(k)}** ({runs})", "",
               "| quantity | " + " | ".join(f"level {lv}" for lv in levels)
-              + " | change per level (t, ν, p) | verdict |", "|---" * (len(levels) + 3) + "|"]
+              + " | change per level (t, ν, p; rank p) | verdict |", "|---" * (len(levels) + 3) + "|"]
         for key in SPREAD_KEYS:
             stats_ = [(e["mean_by_key"].get(key), (e.get("by_key") or {}).get(key), e["n"]) for _, e in g]
             if any(m is None or s is None for m, s, _ in stats_):
                 continue
             cells = [f"{m:.4g} ± {s / math.sqrt(n):.2g} [{n}]" for m, s, n in stats_]
+            values = [(e.get("values_by_key") or {}).get(key) for _, e in g]
             changes, verdicts = [], []
-            for (la, a), (lb, b) in zip(zip(levels, stats_), zip(levels[1:], stats_[1:])):
+            for i, ((la, a), (lb, b)) in enumerate(zip(zip(levels, stats_), zip(levels[1:], stats_[1:]))):
                 w = welch(a, b)
+                rp = rank_p(values[i], values[i + 1])
                 changes.append(f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, "
-                               f"{w['p']:.2g})" if a[0] else "–")
+                               f"{w['p']:.2g}; rank p {'–' if rp is None else f'{rp:.2g}'})" if a[0] else "–")
                 band = abs(w["d"]) + w["t95"] * w["se"]
                 shown = "shown" if w["p"] < P_SHOWN else "not shown"
                 five = (f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else

@@ -82,9 +82,10 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     the largest set of starts within REPEAT_DEG of one case's start with at least min_runs
     distinct runs (default MIN_REPEATS; 2 also gives the pairs that counted_spread weighs) gives
     the sample standard deviation of their C_eff ("sd") and of their ℓ_eff ("sd_l", None unless
-    every one has an ℓ_eff), "by_key": that of each of SPREAD_KEYS that every one of them has, and
-    "mean_by_key": their means. Returns {physics key: {"sd", "sd_l", "by_key", "mean_by_key", "n",
-    "cases"}}; parameters without such a set are absent."""
+    every one has an ℓ_eff), "by_key": that of each of SPREAD_KEYS that every one of them has,
+    "mean_by_key" their means and "values_by_key" the values. Returns {physics key: {"sd", "sd_l",
+    "by_key", "mean_by_key", "values_by_key", "n", "cases"}}; parameters without such a set are
+    absent."""
     tol = math.radians(REPEAT_DEG)
     groups = {}
     for r in recs:
@@ -103,13 +104,13 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
             if len(distinct) > len(best):
                 best = list(distinct.values())
         if len(best) >= max(2, min_runs):
-            by_key, mean_by_key = {}, {}
+            by_key, mean_by_key, values = {}, {}, {}
             for k in SPREAD_KEYS:
                 xs = [value_se(r["s"], k)[0] for r in best]
                 if None not in xs:
-                    by_key[k], mean_by_key[k] = statistics.stdev(xs), statistics.fmean(xs)
+                    by_key[k], mean_by_key[k], values[k] = statistics.stdev(xs), statistics.fmean(xs), xs
             out[key] = {"sd": by_key["C_eff"], "sd_l": by_key.get("l_eff"), "by_key": by_key,
-                        "mean_by_key": mean_by_key, "n": len(best),
+                        "mean_by_key": mean_by_key, "values_by_key": values, "n": len(best),
                         "cases": [f"{r['study']}/{r['case']}" for r in best]}
     return out
 
