@@ -175,7 +175,7 @@ def ensemble_lines(spreads):
                                f"{w['p']:.2g}; rank p {'–' if rp is None else f'{rp:.2g}'})" if a[0] else "–")
                 band = abs(w["d"]) + w["t95"] * w["se"]
                 shown = "shown" if w["p"] < P_SHOWN else "not shown"
-                five = (f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else
+                five = ("–" if not b[0] else f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else
                         f"within {REL_TOL:.0%} not shown (change + t·σ = {100 * band / abs(b[0]):.0f} %)")
                 verdicts.append(f"L{la}→L{lb}: change {shown}; {five}")
             L.append(f"| {LABELS[key]} | " + " | ".join(cells) + " | " + "; ".join(changes)
