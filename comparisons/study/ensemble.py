@@ -2,6 +2,7 @@
 perturbations of the size of the numerics (C = 50: c50-robustness), one run per level cannot show
 convergence, but the mean over the repeats of that start at each level can.
 
+    sample(e, key)                       (mean, s.d., runs) of one level's repeats
     ensemble_groups(spreads)             the same physics with repeats at two or more levels
     welch(a, b)                          the change of the mean between two levels, its error, p
     rank_p(xs, ys)                       the Mann–Whitney p-value: a check that assumes no normality
@@ -29,6 +30,17 @@ from .ladder import REL_TOL
 P_SHOWN = 0.05               # a change of the mean is shown below this two-sided p-value
 LABELS = {"C_eff": "C_eff", "l_eff": "ℓ_eff", "dtheta_plus_rel": "Δθ⁺/θ̄",
           "dtheta_minus_rel": "Δθ⁻/θ̄", "C_b_mean": "C_b"}
+
+
+def sample(e, key):
+    """(mean, sample s.d., runs) of quantity key in a run_to_run entry e, or None without it."""
+    m, sd = (e.get("mean_by_key") or {}).get(key), (e.get("by_key") or {}).get(key)
+    return None if m is None or sd is None else (m, sd, e["n"])
+
+
+def _mean_cell(st):
+    """"mean ± s.e. [runs]" of a sample (mean, s.d., n), "–" without one."""
+    return "–" if st is None else f"{st[0]:.4g} ± {st[1] / math.sqrt(st[2]):.2g} [{st[2]}]"
 
 
 def ensemble_groups(spreads):
@@ -77,11 +89,8 @@ def level_changes(spreads, key="C_eff"):
     the quantity are skipped."""
     out = []
     for k, g in ensemble_groups(spreads).items():
-        have = [(lv, e) for lv, e in g
-                if key in e["mean_by_key"] and key in (e.get("by_key") or {})]
-        for (la, ea), (lb, eb) in zip(have, have[1:]):
-            a = (ea["mean_by_key"][key], ea["by_key"][key], ea["n"])
-            b = (eb["mean_by_key"][key], eb["by_key"][key], eb["n"])
+        have = [(lv, e, st) for lv, e in g if (st := sample(e, key)) is not None]
+        for (la, ea, a), (lb, eb, b) in zip(have, have[1:]):
             out.append(dict(welch(a, b), model=k, lo=la, hi=lb, a=a, b=b, cases_lo=ea["cases"],
                             cases_hi=eb["cases"]))
     return out
@@ -116,13 +125,11 @@ def scheme_lines(spreads):
               "|---" * (len(schemes) + 3) + "|"]
         for key in SPREAD_KEYS:
             for lv, s in g.items():
-                st = [(s[b]["mean_by_key"].get(key), (s[b].get("by_key") or {}).get(key), s[b]["n"])
-                      if b in s else (None, None, None) for b in schemes]
-                have = [x for x in st if x[0] is not None and x[1] is not None]
+                st = [sample(s[b], key) if b in s else None for b in schemes]
+                have = [x for x in st if x is not None]
                 if len(have) < 2:
                     continue
-                cells = ["–" if m is None or sd is None else f"{m:.4g} ± {sd / math.sqrt(n):.2g} [{n}]"
-                         for m, sd, n in st]
+                cells = [_mean_cell(x) for x in st]
                 w = welch(have[0], have[1])
                 diff = (f"{100 * w['d'] / abs(have[0][0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
                         + ("differ" if w["p"] < P_SHOWN else "no difference shown")) if have[0][0] else "–"
@@ -162,10 +169,10 @@ def ensemble_lines(spreads):
               "| quantity | " + " | ".join(f"level {lv}" for lv in levels)
               + " | change per level (t, ν, p; rank p) | verdict |", "|---" * (len(levels) + 3) + "|"]
         for key in SPREAD_KEYS:
-            stats_ = [(e["mean_by_key"].get(key), (e.get("by_key") or {}).get(key), e["n"]) for _, e in g]
-            if any(m is None or s is None for m, s, _ in stats_):
+            stats_ = [sample(e, key) for _, e in g]
+            if None in stats_:
                 continue
-            cells = [f"{m:.4g} ± {s / math.sqrt(n):.2g} [{n}]" for m, s, n in stats_]
+            cells = [_mean_cell(x) for x in stats_]
             values = [(e.get("values_by_key") or {}).get(key) for _, e in g]
             changes, verdicts = [], []
             for i, ((la, a), (lb, b)) in enumerate(zip(zip(levels, stats_), zip(levels[1:], stats_[1:]))):

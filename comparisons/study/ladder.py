@@ -94,11 +94,16 @@ def with_spread(g, key, spreads=None):
     ``spreads`` ({findings.physics_key: run_to_run entry}) gives one for a level (level_spreads;
     findings.SPREAD_KEYS: C_eff, ℓ_eff, Δθ±/θ̄, C_b; not for a folded value); sds None where none
     (ses then the sub-window errors)."""
+    return _with_spread(g, key, spreads)[:4]
+
+
+def _with_spread(g, key, spreads):
+    """with_spread's tuple and, last, the spreads' sources (level_spreads)."""
     vs = [value(s, key) for _, _, s in g]
     vals, ses, folded = [v for v, _, _ in vs], [e for _, e, _ in vs], [f for _, _, f in vs]
-    sds, _ = level_spreads(g, key, spreads)
+    sds, sources = level_spreads(g, key, spreads)
     ses = [e if e is None or d is None else math.hypot(e, d) for e, d in zip(ses, sds)]
-    return vals, ses, sds, folded
+    return vals, ses, sds, folded, sources
 
 
 def sequence(vals, ses, ratio=RATIO, seed=0):
@@ -203,11 +208,10 @@ def ladder_lines(rows, axis="capsule.level", spreads=None):
               + " | Δ/σ per level | p | q_∞ | reference | L2 off by | central 5 % from |",
               "|---" * (len(levels) + 7) + "|"]
         for key, name in QUANTITIES:
-            vals, ses, sds, folded = with_spread(g, key, spreads)
+            vals, ses, sds, folded, sources = _with_spread(g, key, spreads)
             if all(v is None for v in vals):
                 continue
             q = sequence(vals, ses)
-            _, sources = level_spreads(g, key, spreads)
             cells = [spread_cell(v, value(s, key)[1], sd, src, f)
                      for (_, _, s), v, sd, src, f in zip(g, vals, sds, sources, folded)]
             dz = ", ".join("–" if d is None or sd in (None, 0) else f"{d / sd:+.1f}" for d, sd, _ in q["diffs"])
