@@ -374,3 +374,65 @@ def test_a_trial_stage_outside_the_domain_cuts_the_step_by_domain_cut(cut):
     assert s2.counters["rejected"] == 2 and s2.counters["rejected_repeat"] == 1
     with pytest.raises(ValueError, match="domain_cut"):
         RosenbrockW(v, lambda x: -np.eye(2), domain_cut=1.0)
+
+
+def _curved_at_start(level=2, **run):
+    from bim_capsule.dynamics.model import CapsuleModel
+    from bim_capsule.geometry.orientation import place
+    from bim_capsule.io.config import parse_config
+    cfg = parse_config({"capsule": {"shape": "curved", "r_p": 4.8, "K": 0.36, "level": level},
+                        "membrane": {"Ca": 0.12, "kappa_b": 0.04},
+                        "initial": {"alpha_deg": 30.0, "beta_deg": 60.0},
+                        "run": {"scheme": "ab2", **run}})
+    model = CapsuleModel.from_config(cfg)
+    return cfg, model, place(model.rest.x, model.rest.tips, model.rest.marker, cfg.initial.alpha,
+                             cfg.initial.beta)
+
+
+def test_the_power_iteration_finds_the_stiffest_rate_of_the_velocity_jacobian():
+    """spectral_radius against the eigenvalues of the dense J of finite differences (level 2; at level
+    1 the curved capsule's rest state has growing modes, λ = +5.4 and +3.2, and no AB2 step is stable)."""
+    from bim_capsule.dynamics.ab2 import spectral_radius
+    _, model, x = _curved_at_start()
+    u0, eps, n = model.velocity(x), 1e-6, x.size
+    J = np.empty((n, n))
+    for k in range(n):
+        dx = np.zeros(n)
+        dx[k] = eps
+        J[:, k] = ((model.velocity(x + dx.reshape(x.shape)) - u0) / eps).ravel()
+    lam = np.linalg.eigvals(J)
+    top = lam[np.argmax(np.abs(lam))]
+    assert top.real < 0 and abs(top.imag) < 1e-3 * abs(top)       # stiff, real, decaying
+    rate = spectral_radius(model.velocity, x)
+    assert 0.9 * abs(top) <= rate <= 1.01 * abs(top), (rate, abs(top))
+
+
+def test_ab2_beyond_its_stability_limit_is_refused_and_the_limit_is_sharp():
+    """make_stepper refuses an AB2 step with Δt·|λ|max > 1, naming run.step_factor and the largest
+    allowed value; 0.9× that value runs, 1.3× of it (the guard bypassed) blows up (level 2: max |u|
+    stays 0.52 γ̇c at 0.8× and 0.95×, grows to 7 at 1.05×, 84 at 1.3× within 300 steps)."""
+    from bim_capsule.dynamics import ab2
+    from bim_capsule.dynamics.ab2 import ab2_step_size, spectral_radius
+    from bim_capsule.dynamics.simulation import make_stepper
+    cfg, model, x = _curved_at_start()
+    rate = spectral_radius(model.velocity, x, iterations=60)
+    limit = cfg.run.step_factor / (ab2_step_size(x, cfg.Ca, cfg.run.step_factor) * rate)
+    with pytest.raises(ValueError, match=r"run\.step_factor = .* use run\.step_factor < "):
+        make_stepper(cfg.with_run(step_factor=1.3 * limit), model, x)
+
+    def largest_speed(factor, steps=300):
+        """max |u| (γ̇c) over the steps; inf once the state is not finite."""
+        st = AB2(model.velocity, ab2_step_size(x, cfg.Ca, factor))
+        st.start(0.0, x)
+        top = 0.0
+        for _ in range(steps):
+            st.step()
+            top = max(top, float(np.abs(st.u).max()))
+            if not np.isfinite(top):
+                return np.inf
+        return top
+
+    assert isinstance(make_stepper(cfg.with_run(step_factor=0.9 * limit), model, x), AB2)
+    assert largest_speed(0.9 * limit) < 1.0        # stable: the shear's speeds, 0.52 at the tips
+    assert largest_speed(1.3 * limit) > 20.0       # unstable: the stiffest modes grow
+    assert ab2.AB2_STABILITY == 1.0

@@ -341,7 +341,9 @@ def test_an_unfinished_run_resumes_from_its_restart_file_alone(tmp_path):
     assert dp < 1e-4, dp
 
 
-def test_an_unstable_run_resumes_only_with_force(tmp_path):
+def test_an_unstable_run_resumes_only_with_force(tmp_path, monkeypatch):
+    from bim_capsule.dynamics import ab2
+    monkeypatch.setattr(ab2, "AB2_STABILITY", np.inf)      # let the over-long AB2 step start
     cfg = parse_config({"capsule": {"shape": "prolate", "r_p": 2.0, "level": 1},
                         "membrane": {"Ca": 0.1}, "initial": {"alpha": 0.2, "beta": 1.0},
                         "run": {"scheme": "ab2", "step_factor": 8.0, "t_end": 1.0, "output_every": 0.002}})

@@ -175,7 +175,9 @@ def test_resume_rejects_a_different_configuration(tmp_path):
         simulate(cfg.with_run(step_factor=0.01), out_dir=tmp_path, resume=True)
 
 
-def test_unstable_run_stops_and_keeps_its_data(tmp_path):
+def test_unstable_run_stops_and_keeps_its_data(tmp_path, monkeypatch):
+    from bim_capsule.dynamics import ab2
+    monkeypatch.setattr(ab2, "AB2_STABILITY", np.inf)      # let the over-long AB2 step start
     cfg = small_config(step_factor=8.0, t_end=1.0, output_every=0.002)
     with pytest.raises(RunUnstable, match="unstable at") as info:
         simulate(cfg, out_dir=tmp_path)
@@ -183,6 +185,13 @@ def test_unstable_run_stops_and_keeps_its_data(tmp_path):
     assert disk["attrs"]["status"] == "unstable" and "unstable" in disk["attrs"]["message"]
     assert len(disk["t"]) >= 2 and np.isfinite(disk["p"]).all()
     assert len(info.value.trajectory["t"]) == len(disk["t"])
+
+
+def test_an_ab2_step_beyond_its_stability_limit_is_refused_before_the_run_starts(tmp_path):
+    cfg = small_config(step_factor=8.0, t_end=1.0, output_every=0.002)
+    with pytest.raises(ValueError, match=r"run\.step_factor = 8 gives the AB2 step .* beyond its stability"):
+        simulate(cfg, out_dir=tmp_path)
+    assert not (tmp_path / "trajectory.h5").exists()
 
 
 def test_cli_run_and_bad_config(tmp_path, capsys):

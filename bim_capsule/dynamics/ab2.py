@@ -19,6 +19,45 @@ def ab2_step_size(x, Ca, step_factor=0.02):
     return step_factor * Ca * min_node_distance(x)
 
 
+#: AB2's stability interval on the negative real axis is Δt·|λ| ≤ 1 (the capsule's stiff modes, the
+#: membrane's elastic and bending relaxation, are real and negative: benchmarks/bench_spectrum.py)
+AB2_STABILITY = 1.0
+
+
+def spectral_radius(velocity, x, iterations=30, eps=1e-7, seed=0):
+    """Estimate |λ|max (units γ̇) of J = ∂u/∂x at x (N, 3) by power iteration on forward-difference
+    products J v ≈ (u(x + εv) − u(x)) / ε (|v| = 1, ε in units of c): `iterations` + 1 evaluations
+    of `velocity`. The estimate approaches |λ|max from below as the iteration converges (within
+    10 % after 30 iterations on the ladder's capsules at levels 2–4, against ARPACK)."""
+    u0 = velocity(x)
+    v = np.random.default_rng(seed).standard_normal(x.shape)
+    v /= np.linalg.norm(v)
+    rate = 0.0
+    for _ in range(iterations):
+        Jv = (velocity(x + eps * v) - u0) / eps
+        rate = float(np.linalg.norm(Jv))
+        if not np.isfinite(rate) or rate == 0.0:
+            break
+        v = Jv / rate
+    return rate
+
+
+def check_ab2_step(velocity, x, dt, step_factor, level=None):
+    """Raise ValueError naming run.step_factor if the AB2 step dt (1/γ̇) exceeds its stability limit
+    1/|λ|max at x (spectral_radius): such a run blows up within a few hundred steps (the study's
+    step rule Δt ∝ l_min meets a bending stiffness ∝ l_min⁻³, so it is unstable from level 3 on).
+    Returns dt·|λ|max (≤ AB2_STABILITY) otherwise."""
+    rate = spectral_radius(velocity, x)
+    if dt * rate > AB2_STABILITY:
+        at = f" at level {level}" if level is not None else ""
+        raise ValueError(
+            f"run.step_factor = {step_factor:g} gives the AB2 step Δt = {dt:.3g}, beyond its stability "
+            f"limit 1/|λ|max ≈ {1.0 / rate:.3g}{at} (the membrane's stiffest mode relaxes at |λ|max ≈ "
+            f"{rate:.3g} γ̇; AB2 is stable for Δt·|λ| ≤ {AB2_STABILITY:g}): use run.step_factor < "
+            f"{step_factor * AB2_STABILITY / (dt * rate):.2g}, or run.scheme = \"implicit\"")
+    return dt * rate
+
+
 class AB2:
     """Second-order Adams–Bashforth with a fixed step (forward Euler for the first step).
 

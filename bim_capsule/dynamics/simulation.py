@@ -32,7 +32,7 @@ from ..io.lock import folder_lock
 from ..io.trajectory import (RESTART, SERIES, TRAJECTORY, read_trajectory, remove_temporaries, run_file,
                              write_restart, write_trajectory)
 from ..membrane import DegenerateGeometry
-from .ab2 import AB2, ab2_step_size
+from .ab2 import AB2, ab2_step_size, check_ab2_step
 from .dense_output import interpolate, resolve_dense_output
 from .interrupt import RunInterrupted, deferred_signals
 from .model import CapsuleModel
@@ -61,7 +61,9 @@ def git_revision():
 def make_stepper(cfg: RunConfig, model: CapsuleModel, x0):
     """The integrator of cfg.run.scheme for the model's velocity."""
     if cfg.run.scheme == "ab2":
-        return AB2(model.velocity, ab2_step_size(x0, cfg.Ca, cfg.run.step_factor))
+        dt = ab2_step_size(x0, cfg.Ca, cfg.run.step_factor)
+        check_ab2_step(model.velocity, x0, dt, cfg.run.step_factor, cfg.capsule.level)
+        return AB2(model.velocity, dt)
     from .rosenbrock import make_implicit_stepper
     return make_implicit_stepper(cfg, model)
 
