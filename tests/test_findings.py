@@ -111,6 +111,18 @@ def test_two_starts_differ_only_beyond_the_run_to_run_spread_of_one_start():
     assert v == ("no",) and "within-run ones only" in text
 
 
+def test_starts_exactly_repeat_deg_apart_are_repeats_of_one_start():
+    """α = 30° and 32° (REPEAT_DEG = 2° apart, which radians() rounds to a hair more) are one start's
+    repeats (with a second run at 30°); 2.1° apart they are not."""
+    def run(name, a_deg, c):
+        return ("s", name, analysis(C=50.0, alpha=math.radians(a_deg), C_eff=c, C_eff_se=0.01), None)
+    rr = case_records(entries(run("a30", 30.0, 1.0), run("a32", 32.0, 1.2), run("a30-rtol", 30.0, 0.8)))
+    assert all(r["run_to_run"]["n"] == 3 for r in rr)
+    assert rr[0]["run_to_run"]["sd"] == pytest.approx(0.2, rel=1e-9)
+    far = case_records(entries(run("a30", 30.0, 1.0), run("a321", 32.1, 1.2), run("a30-rtol", 30.0, 0.8)))
+    assert far[0]["run_to_run"] is None or far[0]["run_to_run"]["n"] < 3
+
+
 def test_drift_counts_only_significant_drifts_and_skips_numerics_cases():
     kw = dict(com_y_drift=1e-3, com_y_drift_se=1e-4, com_y_drift_significant=True,
               com_z_drift=1e-5, com_z_drift_se=1e-4, com_z_drift_significant=False)

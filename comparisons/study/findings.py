@@ -86,7 +86,7 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     "mean_by_key" their means and "values_by_key" the values. Returns {physics key: {"sd", "sd_l",
     "by_key", "mean_by_key", "values_by_key", "n", "cases"}}; parameters without such a set are
     absent."""
-    tol = math.radians(REPEAT_DEG)
+    tol = math.radians(REPEAT_DEG) * (1 + 1e-9)     # inclusive: radians(32) − radians(30) > radians(2)
     groups = {}
     for r in recs:
         if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
