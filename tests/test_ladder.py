@@ -388,3 +388,18 @@ def test_early_from_run_checks_the_configuration_and_replaces_on_request(tmp_pat
     (run / "config.toml").write_text((run / "config.toml").read_text().replace("rtol = ", "rtol = 1e-3 #"))
     with pytest.raises(SystemExit, match="differs in run.rtol"):
         tool.main([str(run), str(case), "--replace"])
+
+
+def test_cb_ladder_finds_the_order_and_limit_of_a_second_order_sequence():
+    """tools/cb_ladder.py: C_b = 1 + 0.64 h² over h = 1/2, 1/4, 1/8 gives order 2 and the limit 1;
+    changes that grow or change sign give none."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("cb_ladder", os.path.join(
+        os.path.dirname(__file__), "..", "tools", "cb_ladder.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    v = 1.0 + 0.64 * np.array([0.5, 0.25, 0.125]) ** 2
+    d, p, lim = mod.order_and_limit(v)
+    assert d == pytest.approx([-0.12, -0.03]) and p == pytest.approx(2.0) and lim == pytest.approx(1.0)
+    for bad in ([1.0, 1.1, 1.05], [1.0, 1.01, 1.05]):
+        assert mod.order_and_limit(np.array(bad))[1:] == (None, None)

@@ -1,0 +1,97 @@
+"""The orbit constant's approach to tumbling per mesh level: C_b per Jeffery period of runs of one
+case at successive levels, compared at common times, with the observed order and a Richardson
+estimate (issue 19: the straight capsule's rate of approach to tumbling).
+
+    python tools/cb_ladder.py RUN_L2 RUN_L3 RUN_L4 [--t-max 300] [--every 25]
+
+Each RUN is a run folder (trajectory.h5, or restart.h5 of an unfinished run) of the same case at
+the next level. Per run: comparisons.analysis.analyze over γ̇t [0, t-max] (t-max: the shortest
+run's end by default) gives C_b = C/(1 + C) averaged over each period (between successive crossings
+of φ; analysis.json's "C_b_periods"); C_b(t) is interpolated linearly between the periods' start
+times to the common times every `--every` γ̇t. Printed per time: C_b per level, the changes
+d_k = C_b(L_{k+1}) − C_b(L_k), the observed order p = log₂(|d₁| / |d₂|) and the Richardson estimate
+C_b(L_last) + d₂ / (2^p − 1), given where d₁, d₂ have one sign and shrink; then per level the rate
+dC_b/dt of a least-squares line through the periods in [t-max / 3, t-max] (the approach to
+tumbling) with the same comparison. Deterministic runs (no repeats): the changes are
+discretisation, the time integration's own error (rtol) sets their floor (≈ 1e-4 in C_b).
+"""
+import argparse
+import math
+import sys
+
+import numpy as np
+
+from bim_capsule.io.trajectory import read_trajectory, run_file
+from comparisons.analysis.summary import analyze
+
+
+def cb_periods(run_dir, t_max):
+    """(period start times, C_b per period, level) of a run folder over γ̇t [0, t_max]."""
+    traj = read_trajectory(run_file(run_dir))
+    t = np.asarray(traj["t"], float)
+    if t[-1] < t_max - 1e-9:
+        raise ValueError(f"{run_dir} reaches γ̇t {t[-1]:g} only, below --t-max {t_max:g}")
+    keep = t <= t_max + 1e-9
+    part = {k: (np.asarray(v)[keep] if hasattr(v, "__len__") and len(v) == len(t) else v)
+            for k, v in traj.items()}
+    s = analyze(part, window=(0.0, t_max), sub_windows=False)["summary"]
+    per = np.array([(a, b) for a, b in s["C_b_periods"] if a is not None and b is not None], float)
+    if len(per) < 3:
+        raise ValueError(f"{run_dir}: fewer than 3 Jeffery periods in γ̇t [0, {t_max:g}]")
+    from bim_capsule.io.config import loads_config
+    return per[:, 0], per[:, 1], loads_config(traj["attrs"]["config"]).capsule.level
+
+
+def order_and_limit(values):
+    """(changes, observed order or None, Richardson estimate or None) of a sequence over levels."""
+    d = np.diff(values)
+    if len(d) < 2 or d[-2] == 0 or d[-1] == 0 or np.sign(d[-2]) != np.sign(d[-1]) or abs(d[-1]) >= abs(d[-2]):
+        return d, None, None
+    p = math.log2(abs(d[-2]) / abs(d[-1]))
+    return d, p, values[-1] + d[-1] / (2.0 ** p - 1.0)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="run folders at successive levels (coarsest first)")
+    ap.add_argument("--t-max", type=float, help="γ̇t compared up to (default: the shortest run's end)")
+    ap.add_argument("--every", type=float, default=25.0, help="spacing of the common times (γ̇t, default 25)")
+    a = ap.parse_args(argv)
+    if len(a.runs) < 2:
+        ap.error("give at least two run folders")
+    if a.every <= 0 or (a.t_max is not None and a.t_max <= 0):
+        ap.error("--every and --t-max must be > 0")
+    t_max = a.t_max
+    if t_max is None:
+        t_max = min(float(read_trajectory(run_file(r))["t"][-1]) for r in a.runs)
+    try:
+        data = [cb_periods(r, t_max) for r in a.runs]
+    except ValueError as e:
+        sys.exit(f"cb_ladder: {e}")
+    levels = [lv for _, _, lv in data]
+    t_lo, t_hi = max(t[0] for t, _, _ in data), min(t[-1] for t, _, _ in data)
+    times = np.arange(math.ceil(t_lo / a.every) * a.every, t_hi + 1e-9, a.every)
+    print(f"C_b per Jeffery period, interpolated to common times (γ̇t {t_lo:.1f}–{t_hi:.1f}); levels {levels}")
+    head = " ".join(f"{'L' + str(lv):>8}" for lv in levels)
+    dh = " ".join(f"{'d' + str(k + 1):>9}" for k in range(len(levels) - 1))
+    print(f"{'γ̇t':>6} {head} {dh} {'order':>6} {'C_b(∞)':>8}")
+    for tc in times:
+        v = np.array([np.interp(tc, t, cb) for t, cb, _ in data])
+        d, p, lim = order_and_limit(v)
+        print(f"{tc:>6.0f} " + " ".join(f"{x:>8.4f}" for x in v) + " " + " ".join(f"{x:>+9.2e}" for x in d)
+              + f" {('%.2f' % p) if p is not None else '–':>6} {('%.4f' % lim) if lim is not None else '–':>8}")
+    a0 = t_max / 3.0
+    rates = []
+    for t, cb, _ in data:
+        m = (t >= a0) & (t <= t_max)
+        rates.append(np.polyfit(t[m], cb[m], 1)[0] if m.sum() >= 2 else np.nan)
+    rates = np.array(rates)
+    d, p, lim = order_and_limit(rates)
+    print(f"\nrate dC_b/dt over the periods starting in γ̇t [{a0:.0f}, {t_max:.0f}] (1/γ̇): "
+          + ", ".join(f"L{lv} {r:.4e}" for lv, r in zip(levels, rates)))
+    print("changes " + ", ".join(f"{x:+.2e} ({x / rates[k + 1]:+.1%})" for k, x in enumerate(d))
+          + (f"; order {p:.2f}, Richardson {lim:.4e}" if p is not None else "; no order (not monotone and shrinking)"))
+
+
+if __name__ == "__main__":
+    main()
