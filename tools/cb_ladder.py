@@ -2,7 +2,7 @@
 case at successive levels, compared at common times, with the observed order and a Richardson
 estimate (issue 19: the straight capsule's rate of approach to tumbling).
 
-    python tools/cb_ladder.py RUN_L2 RUN_L3 RUN_L4 [--t-max 300] [--every 25]
+    python tools/cb_ladder.py RUN_L2 RUN_L3 RUN_L4 [--t-max 300] [--every 25] [--plot FILE.png]
 
 Each RUN is a run folder (trajectory.h5, or restart.h5 of an unfinished run) of the same case at
 the next level. Per run: comparisons.analysis.analyze over γ̇t [0, t-max] (t-max: the shortest
@@ -12,7 +12,8 @@ times to the common times every `--every` γ̇t. Printed per time: C_b per level
 d_k = C_b(L_{k+1}) − C_b(L_k), the observed order p = log₂(|d₁| / |d₂|) and the Richardson estimate
 C_b(L_last) + d₂ / (2^p − 1), given where d₁, d₂ have one sign and shrink; then per level the rate
 dC_b/dt of a least-squares line through the periods in [t-max / 3, t-max] (the approach to
-tumbling) with the same comparison. Deterministic runs (no repeats): the changes are
+tumbling) with the same comparison. --plot writes a figure: C_b per period against γ̇t per level,
+and the changes between successive levels at the common times. Deterministic runs (no repeats): the changes are
 discretisation, the time integration's own error (rtol) sets their floor (≈ 1e-4 in C_b).
 """
 import argparse
@@ -51,11 +52,37 @@ def order_and_limit(values):
     return d, p, values[-1] + d[-1] / (2.0 ** p - 1.0)
 
 
+def plot(path, data, times):
+    """C_b per period per level (left) and |C_b(L_{k+1}) − C_b(L_k)| at the common times (right),
+    written atomically to path."""
+    import os
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
+    for t, cb, lv in data:
+        ax.plot(t, cb, "o-", ms=3, label=f"level {lv}")
+    ax.set(xlabel="γ̇t (period start)", ylabel="C_b per Jeffery period", title="approach to tumbling")
+    ax.legend()
+    v = np.array([[np.interp(tc, t, cb) for tc in times] for t, cb, _ in data])
+    for k in range(len(data) - 1):
+        bx.semilogy(times, np.abs(v[k + 1] - v[k]), "o-", ms=3,
+                    label=f"|L{data[k + 1][2]} − L{data[k][2]}|")
+    bx.set(xlabel="γ̇t", ylabel="|ΔC_b| between levels", title="change per level")
+    bx.legend()
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", help="run folders at successive levels (coarsest first)")
     ap.add_argument("--t-max", type=float, help="γ̇t compared up to (default: the shortest run's end)")
     ap.add_argument("--every", type=float, default=25.0, help="spacing of the common times (γ̇t, default 25)")
+    ap.add_argument("--plot", help="write a figure (PNG) of C_b per period and the changes per level")
     a = ap.parse_args(argv)
     if len(a.runs) < 2:
         ap.error("give at least two run folders")
@@ -80,6 +107,8 @@ def main(argv=None):
         d, p, lim = order_and_limit(v)
         print(f"{tc:>6.0f} " + " ".join(f"{x:>8.4f}" for x in v) + " " + " ".join(f"{x:>+9.2e}" for x in d)
               + f" {('%.2f' % p) if p is not None else '–':>6} {('%.4f' % lim) if lim is not None else '–':>8}")
+    if a.plot:
+        plot(a.plot, data, times)
     a0 = t_max / 3.0
     rates = []
     for t, cb, _ in data:
