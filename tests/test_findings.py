@@ -1,6 +1,7 @@
 """The Findings section of results/REPORT.md (comparisons/study/findings.py): answers from synthetic
 analysis files with known answers."""
 import math
+import statistics
 import os
 from types import SimpleNamespace
 
@@ -349,3 +350,23 @@ def test_the_straight_row_changes_with_C_when_only_one_C_comes_near_tumbling():
                                   straight(50.0, 0.06, 0.35), straight(50.0, 0.12, 0.4)))
     line = next(x for x in same if x.startswith("Which answers"))
     assert "Alike: Straight capsule (K = 0) (C = 1, 50)" in line
+
+
+def test_repeats_of_one_start_are_not_different_orientations_and_their_own_spread_is_not_used():
+    """Four starts 29°–32° (all within REPEAT_DEG of 31°) on two orbits 20 within-run errors apart:
+    the long-time row calls them one start, finds more than one orbit on the within-run errors, and
+    gives no verdict; the run-to-run spread of these very runs (0.226) would have called them one orbit."""
+    def run(name, a_deg, c):
+        return ("s", name, analysis(C=50.0, alpha=math.radians(a_deg), C_eff=c, C_eff_se=0.02,
+                                    window=(750.0, 1500.0)), None)
+    recs = case_records(entries(run("a29", 29.0, 1.56), run("a30", 30.0, 1.19), run("a31", 31.0, 1.60),
+                                run("a32", 32.0, 1.19)))
+    assert recs[0]["run_to_run"]["sd"] == pytest.approx(statistics.stdev([1.56, 1.19, 1.60, 1.19]), rel=1e-9)
+    text, used, v = long_time_orbits(recs)
+    assert v is None and len(used) == 4
+    assert "one start only (4 runs within 2° of one of them" in text and "more than one orbit" in text
+    # the same runs with a start far away: a comparison of orientations again, with the spread
+    far = case_records(entries(run("a29", 29.0, 1.56), run("a30", 30.0, 1.19), run("a31", 31.0, 1.60),
+                               run("a60", 60.0, 1.19)))
+    text, _, v = long_time_orbits(far)
+    assert v is not None and "one start only" not in text

@@ -73,6 +73,19 @@ def physics_key(s):
             s.get("bending_scheme", "meyer"))
 
 
+#: REPEAT_DEG in radians, inclusive: radians(32) − radians(30) rounds above radians(2)
+REPEAT_TOL = math.radians(REPEAT_DEG) * (1 + 1e-9)
+
+
+def one_start(g):
+    """Do the records g all start within REPEAT_DEG in α and β of one of them (repeats of one start,
+    as run_to_run counts them; not different orientations)?"""
+    if any(r["alpha"] is None or r["beta"] is None for r in g):
+        return False
+    return any(all(abs(r["alpha"] - r0["alpha"]) <= REPEAT_TOL and abs(r["beta"] - r0["beta"]) <= REPEAT_TOL
+                   for r in g) for r0 in g)
+
+
 def run_to_run(recs, min_runs=MIN_REPEATS):
     """How far one start's long-time C_eff moves between runs that differ only in numerics (the
     tolerance, an opt-in speed-up, the Jacobian) or by a start at most REPEAT_DEG away: perturbations
@@ -86,7 +99,7 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     "mean_by_key" their means and "values_by_key" the values. Returns {physics key: {"sd", "sd_l",
     "by_key", "mean_by_key", "values_by_key", "n", "cases"}}; parameters without such a set are
     absent."""
-    tol = math.radians(REPEAT_DEG) * (1 + 1e-9)     # inclusive: radians(32) − radians(30) > radians(2)
+    tol = REPEAT_TOL
     groups = {}
     for r in recs:
         if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
@@ -306,7 +319,10 @@ def long_time_orbits(recs):
     within their errors)? Each value's error is its sub-window (or block) standard error and, where
     the parameters have one, run_to_run's spread in quadrature: two starts differ only beyond what
     repeated runs of one start differ by. Orbits of different classes are not the same orbit; the
-    cases of the most common class are then compared among themselves too."""
+    cases of the most common class are then compared among themselves too. A group whose starts all
+    lie within REPEAT_DEG of one of them (one_start) is one start's repeats: their own spread would
+    make the comparison circular, so they are compared on their within-run errors alone, said to be
+    one start, and given no verdict."""
     lng = [r for r in recs if (r["K"] or 0) > 0 and not r["numerics"] and r["t0"] is not None
            and r["t0"] >= LONG_WINDOW]
     groups = {}
@@ -334,6 +350,17 @@ def long_time_orbits(recs):
                          f"{_spread_text(rr)}")
             texts.append(text)
             verdicts.append((key, "no"))
+            continue
+        if one_start(g):
+            # every start within REPEAT_DEG: these are one start's repeats, whose own scatter is the
+            # run-to-run spread; compared on their within-run errors alone, they say whether that
+            # start reaches one orbit or several, not whether different orientations do
+            same, detail = _same_orbit(g, None)
+            texts.append(desc + f"one start only ({len(g)} runs within {REPEAT_DEG:g}° of one of them: "
+                         "repeats, not different orientations); on their within-run errors alone "
+                         + ("not compared: C_eff without an error in some" if detail is None else
+                            ("they reach one orbit" if same else "they reach more than one orbit")
+                            + f" ({detail})"))
             continue
         same, detail = _same_orbit(g, rr)
         if detail is None:
