@@ -45,8 +45,8 @@ ROCK2_BETA = 0.81
 
 
 def state(level, scheme, run_dir):
-    """(model, x, h): the ladder's C = 1 case at its start with the level's mean step, or a run
-    folder's checkpoint with the run's mean step t / steps."""
+    """(cfg, model, x, h): the ladder's C = 1 case at its start with the level's mean step, or a run
+    folder's checkpoint (its own config) with the run's mean step t / steps."""
     from bim_capsule.dynamics.model import CapsuleModel
     from bim_capsule.geometry.orientation import place
     if run_dir:
@@ -55,18 +55,12 @@ def state(level, scheme, run_dir):
         traj = read_trajectory(run_file(run_dir))
         cfg = loads_config(traj["attrs"]["config"])
         ck = traj["checkpoint"]
-        return CapsuleModel.from_config(cfg), np.array(ck["x"]), float(ck["t"]) / int(ck["count_steps"])
+        return cfg, CapsuleModel.from_config(cfg), np.array(ck["x"]), float(ck["t"]) / int(ck["count_steps"])
     from bench_step_limits import ladder_config
     cfg = ladder_config(level, scheme, 1.0)
     model = CapsuleModel.from_config(cfg)
     x = place(model.rest.x, model.rest.tips, model.rest.marker, cfg.initial.alpha, cfg.initial.beta)
-    return model, x, MEAN_STEP.get(level, MEAN_STEP[4])
-
-
-def read_config_text(run_dir):
-    """The config (TOML text) a run folder's trajectory was written with."""
-    from bim_capsule.io.trajectory import read_trajectory, run_file
-    return read_trajectory(run_file(run_dir))["attrs"]["config"]
+    return cfg, model, x, MEAN_STEP.get(level, MEAN_STEP[4])
 
 
 def largest_eigenvalues(J, k):
@@ -88,13 +82,10 @@ def evaluation_seconds(model, x, repeat):
     return best
 
 
-def implicit_seconds_per_step(model, x, t_span, cfg_text=None):
+def implicit_seconds_per_step(cfg, model, x, t_span):
     """(seconds per step, mean step) of the implicit integrator from x over t_span (γ̇t), with the
-    ladder case's run settings (or cfg_text's)."""
+    run settings of cfg (the state's config)."""
     from bim_capsule.dynamics.rosenbrock import make_implicit_stepper
-    from bim_capsule.io.config import loads_config
-    from bench_step_limits import ladder_config
-    cfg = loads_config(cfg_text) if cfg_text else ladder_config(2, "meyer", 1.0)
     cfg = cfg.with_run(t_end=t_span)
     model.anchor_near_plan(None)
     st = make_implicit_stepper(cfg, model)
@@ -133,7 +124,7 @@ def main():
           f"{'AB2 h<':>9} {'study dt':>9}")
     with threadpool_limits(limits=1, user_api="blas"):
         for level in ([None] if a.run_dir else a.levels):
-            model, x, h = state(level, a.scheme, a.run_dir)
+            cfg, model, x, h = state(level, a.scheme, a.run_dir)
             n = len(x)
             colors, support = distance_coloring(model.faces, n)
             J = velocity_jacobian(model, x, colors, support)
@@ -141,12 +132,11 @@ def main():
             del J
             lam = abs(w[0])
             ev = evaluation_seconds(model, x, a.repeat)
-            lv = {162: 2, 642: 3, 2562: 4}.get(n, "?")
+            lv = cfg.capsule.level
             span = a.implicit_t if a.implicit_t is not None else IMPLICIT_T.get(lv, 0.0)
             si = None
             if span > 0:                   # the timed stretch's own mean step replaces the default h
-                cfg_text = read_config_text(a.run_dir) if a.run_dir else None
-                si, h = implicit_seconds_per_step(model, x, span, cfg_text)
+                si, h = implicit_seconds_per_step(cfg, model, x, span)
             s = math.ceil(math.sqrt(h * lam / ROCK2_BETA))
             expl = (s + 2) * ev
             impl = f"{si:>12.3g} {expl / si:>6.1f}" if si else f"{'–':>12} {'–':>6}"

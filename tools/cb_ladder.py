@@ -26,9 +26,9 @@ from bim_capsule.io.trajectory import read_trajectory, run_file
 from comparisons.analysis.summary import analyze
 
 
-def cb_periods(run_dir, t_max):
-    """(period start times, C_b per period, level) of a run folder over γ̇t [0, t_max]."""
-    traj = read_trajectory(run_file(run_dir))
+def cb_periods(run_dir, traj, t_max):
+    """(period start times, C_b per period, level) of a run folder's trajectory (read_trajectory)
+    over γ̇t [0, t_max]."""
     t = np.asarray(traj["t"], float)
     if t[-1] < t_max - 1e-9:
         raise ValueError(f"{run_dir} reaches γ̇t {t[-1]:g} only, below --t-max {t_max:g}")
@@ -88,11 +88,10 @@ def main(argv=None):
         ap.error("give at least two run folders")
     if a.every <= 0 or (a.t_max is not None and a.t_max <= 0):
         ap.error("--every and --t-max must be > 0")
-    t_max = a.t_max
-    if t_max is None:
-        t_max = min(float(read_trajectory(run_file(r))["t"][-1]) for r in a.runs)
+    trajs = [read_trajectory(run_file(r)) for r in a.runs]
+    t_max = a.t_max if a.t_max is not None else min(float(tr["t"][-1]) for tr in trajs)
     try:
-        data = [cb_periods(r, t_max) for r in a.runs]
+        data = [cb_periods(r, tr, t_max) for r, tr in zip(a.runs, trajs)]
     except ValueError as e:
         sys.exit(f"cb_ladder: {e}")
     levels = [lv for _, _, lv in data]

@@ -77,13 +77,17 @@ def physics_key(s):
 REPEAT_TOL = math.radians(REPEAT_DEG) * (1 + 1e-9)
 
 
+def _repeat_of(r, r0):
+    """Does record r start within REPEAT_DEG of r0 in α and β (a repeat of r0's start)?"""
+    return abs(r["alpha"] - r0["alpha"]) <= REPEAT_TOL and abs(r["beta"] - r0["beta"]) <= REPEAT_TOL
+
+
 def one_start(g):
     """Do the records g all start within REPEAT_DEG in α and β of one of them (repeats of one start,
     as run_to_run counts them; not different orientations)?"""
     if any(r["alpha"] is None or r["beta"] is None for r in g):
         return False
-    return any(all(abs(r["alpha"] - r0["alpha"]) <= REPEAT_TOL and abs(r["beta"] - r0["beta"]) <= REPEAT_TOL
-                   for r in g) for r0 in g)
+    return any(all(_repeat_of(r, r0) for r in g) for r0 in g)
 
 
 def run_to_run(recs, min_runs=MIN_REPEATS):
@@ -99,7 +103,6 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     "mean_by_key" their means and "values_by_key" the values. Returns {physics key: {"sd", "sd_l",
     "by_key", "mean_by_key", "values_by_key", "n", "cases"}}; parameters without such a set are
     absent."""
-    tol = REPEAT_TOL
     groups = {}
     for r in recs:
         if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
@@ -112,7 +115,7 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
         for r0 in g:
             distinct = {}
             for r in g:
-                if abs(r["alpha"] - r0["alpha"]) <= tol and abs(r["beta"] - r0["beta"]) <= tol:
+                if _repeat_of(r, r0):
                     distinct.setdefault(r["signature"] or (r["study"], r["case"]), r)
             if len(distinct) > len(best):
                 best = list(distinct.values())
