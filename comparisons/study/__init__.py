@@ -44,7 +44,10 @@ S; S.load_study(...)`):
     ladder.py    mesh convergence of the analysed answers: ladder_groups, sequence (order,
                  Richardson), with_spread (the run-to-run spread in the errors), ladder_lines
     ensemble.py  mesh convergence of the means over repeats of one start: ensemble_groups, welch
-                 (Welch's comparison of two levels' means), ensemble_lines
+                 (Welch's comparison of two levels' means), ensemble_lines; per orbit:
+                 orbit_groups, orbit_lines, orbit_changes, scheme_orbit_lines
+    orbits.py    which long-time orbit each repeat reached: split_orbits (the gap rule, Z_SPLIT),
+                 orbit_samples, orbit_chains (orbits of successive levels matched)
     early.py     short-time mesh convergence of the trajectories: extract_early, refresh_early,
                  read_early (CASE/early.h5), early_table, early_lines
     plots.py     study figures: plot_map, plot_convergence, plot_overview, plot_early, study_figures

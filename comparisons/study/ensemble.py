@@ -8,6 +8,9 @@ convergence, but the mean over the repeats of that start at each level can.
     rank_p(xs, ys)                       the Mann–Whitney p-value: a check that assumes no normality
     ensemble_lines(spreads)              the report section: one table per group
     scheme_groups, scheme_lines          the bending schemes' means side by side at each level
+    orbit_groups, orbit_lines            the same per long-time orbit where a level's repeats split
+    orbit_changes                        (orbits.py's gap rule) into two or more orbits
+    scheme_orbit_lines                   the bending schemes side by side per orbit
 
 The repeats of a level are findings.run_to_run's: runs of one start that differ only in numerics
 or by a start at most REPEAT_DEG away, in any study (at least two). For a quantity q with values
@@ -26,6 +29,7 @@ import math
 
 from .findings import SPREAD_KEYS
 from .ladder import REL_TOL
+from .orbits import Z_SPLIT, orbit_chains, orbit_samples
 
 P_SHOWN = 0.05               # a change of the mean is shown below this two-sided p-value
 LABELS = {"C_eff": "C_eff", "l_eff": "ℓ_eff", "dtheta_plus_rel": "Δθ⁺/θ̄",
@@ -172,20 +176,170 @@ def ensemble_lines(spreads):
             stats_ = [sample(e, key) for _, e in g]
             if None in stats_:
                 continue
-            cells = [_mean_cell(x) for x in stats_]
             values = [(e.get("values_by_key") or {}).get(key) for _, e in g]
-            changes, verdicts = [], []
-            for i, ((la, a), (lb, b)) in enumerate(zip(zip(levels, stats_), zip(levels[1:], stats_[1:]))):
-                w = welch(a, b)
-                rp = rank_p(values[i], values[i + 1])
-                changes.append(f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, "
-                               f"{w['p']:.2g}; rank p {'–' if rp is None else f'{rp:.2g}'})" if a[0] else "–")
-                band = abs(w["d"]) + w["t95"] * w["se"]
-                shown = "shown" if w["p"] < P_SHOWN else "not shown"
-                five = ("–" if not b[0] else f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else
-                        f"within {REL_TOL:.0%} not shown (change + t·σ = {100 * band / abs(b[0]):.0f} %)")
-                verdicts.append(f"L{la}→L{lb}: change {shown}; {five}")
-            L.append(f"| {LABELS[key]} | " + " | ".join(cells) + " | " + "; ".join(changes)
-                     + " | " + "; ".join(verdicts) + " |")
+            cells = [_change_cells(la, lb, a, b, xa, xb) for la, lb, a, b, xa, xb
+                     in zip(levels, levels[1:], stats_, stats_[1:], values, values[1:])]
+            L.append(f"| {LABELS[key]} | " + " | ".join(_mean_cell(x) for x in stats_) + " | "
+                     + "; ".join(c for c, _ in cells) + " | " + "; ".join(v for _, v in cells) + " |")
         L.append("")
+    return L + orbit_lines(spreads)
+
+
+def _change_cells(la, lb, a, b, xa, xb):
+    """(change, verdict) cells of the change of a mean from level la's sample a to level lb's b
+    (each (mean, s.d., n)), xa, xb their runs' values (for the rank test): the change in per cent
+    with Welch's t, ν, p and the rank p; whether it is shown and whether it is within REL_TOL."""
+    w = welch(a, b)
+    rp = rank_p(xa, xb)
+    change = (f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, "
+              f"{w['p']:.2g}; rank p {'–' if rp is None else f'{rp:.2g}'})" if a[0] else "–")
+    band = abs(w["d"]) + w["t95"] * w["se"]
+    shown = "shown" if w["p"] < P_SHOWN else "not shown"
+    five = ("–" if not b[0] else f"within {REL_TOL:.0%}" if band <= REL_TOL * abs(b[0]) else
+            f"within {REL_TOL:.0%} not shown (change + t·σ = {100 * band / abs(b[0]):.0f} %)")
+    return change, f"L{la}→L{lb}: change {shown}; {five}"
+
+
+def orbit_groups(spreads):
+    """{model (as ensemble_groups): (levels [(level, orbits)], chains)} for the groups of
+    ensemble_groups where the repeats of at least one level fall into two or more orbits
+    (orbits.orbit_samples, the gap rule; chains: orbits.orbit_chains)."""
+    out = {}
+    for k, g in ensemble_groups(spreads).items():
+        levels = [(lv, orbit_samples(e, SPREAD_KEYS)) for lv, e in g]
+        if any(len(o) > 1 for _, o in levels):
+            out[k] = (levels, orbit_chains(levels))
+    return out
+
+
+def _orbit_name(i):
+    return chr(ord("A") + i) if i < 26 else f"#{i + 1}"
+
+
+def _gaps_text(entry, orbits):
+    """How a level's runs split: each split gap in C_eff and in combined own errors, and the
+    largest gap that did not split."""
+    v, e = entry["values_by_key"]["C_eff"], (entry.get("se_by_key") or {}).get("C_eff") or [None] * entry["n"]
+    order = sorted(range(len(v)), key=lambda i: v[i])
+    first = {o["runs"][0] for o in orbits[1:]}
+    split, kept = [], []
+    for i, j in zip(order, order[1:]):
+        z = (v[j] - v[i]) / math.hypot(e[i], e[j]) if e[i] and e[j] else None
+        (split if j in first else kept).append((v[i], v[j], z))
+    zs = [z for _, _, z in kept if z is not None]
+    txt = [f"{a:.3g} | {b:.3g} ({b - a:.2g} = {z:.1f}σ)" for a, b, z in split]
+    return (("split at " + ", ".join(txt) if txt else "one orbit")
+            + (f"; largest gap within an orbit {max(zs):.1f}σ" if zs else ""))
+
+
+def orbit_lines(spreads):
+    """Markdown lines of the per-orbit means (orbit_groups): the gap rule, and per group how each
+    level's runs split, one table with each orbit's mean ± s.e. [runs] per level and its change per
+    level (as ensemble_lines), and the runs of each orbit; [] where no level splits."""
+    groups = orbit_groups(spreads)
+    if not groups:
+        return []
+    L = ["**Per orbit.** Where a level's repeats reached different long-time orbits, their mean mixes "
+         "orbits. The gap rule (comparisons/study/orbits.py): sorted by C_eff, two neighbouring runs "
+         f"belong to different orbits when they are more than {Z_SPLIT:g}√(σ_i² + σ_j²) apart, σ each "
+         "run's own standard error (two runs of one orbit, each off by its own normal error, are that "
+         "far apart with probability 0.27 %); the other quantities follow that split. Each group's "
+         "line gives the gaps that split (in those σ) and the largest that did not: any threshold "
+         "between the two gives the same orbits. The orbits of successive levels are matched one to "
+         "one by the closest mean C_eff; an orbit without a partner is shown at its own level only. "
+         "Means, changes and verdicts as above.", ""]
+    for k, (levels, chains) in groups.items():
+        lvs = [lv for lv, _ in levels]
+        ent = dict(ensemble_groups(spreads)[k])
+        how = "; ".join(f"level {lv}: {len(o)} orbit{'s' if len(o) > 1 else ''} of "
+                        f"{' + '.join(str(len(x['runs'])) for x in o)} runs, {_gaps_text(ent[lv], o)}"
+                        for lv, o in levels)
+        L += [f"**{_label(k)}, per orbit** ({how})", "",
+              "| orbit | quantity | " + " | ".join(f"level {lv}" for lv in lvs)
+              + " | change per level (t, ν, p; rank p) | verdict |", "|---" * (len(lvs) + 4) + "|"]
+        for ci, ch in enumerate(chains):
+            for key in SPREAD_KEYS:
+                st = [ch[lv]["stats"].get(key) if lv in ch else None for lv in lvs]
+                if all(x is None for x in st):
+                    continue
+                changes, verdicts = [], []
+                for la, lb in zip(lvs, lvs[1:]):
+                    a, b = (ch[la]["stats"].get(key) if la in ch else None), (ch[lb]["stats"].get(key) if lb in ch else None)
+                    if a is None or b is None:
+                        continue
+                    if a[2] < 2 or b[2] < 2:
+                        changes.append(f"L{la}→L{lb}: – (one run)")
+                        continue
+                    c, v = _change_cells(la, lb, a, b, ch[la]["values"][key], ch[lb]["values"][key])
+                    changes.append(c)
+                    verdicts.append(v)
+                only = f"level {min(ch)} only"
+                L.append(f"| {_orbit_name(ci)} | {LABELS[key]} | " + " | ".join(_orbit_cell(x) for x in st)
+                         + " | " + ("; ".join(changes) or f"– (orbit found at {only})") + " | "
+                         + ("; ".join(verdicts) or "–") + " |")
+        L += [""] + ["- orbit " + _orbit_name(ci) + ": " + "; ".join(
+            f"level {lv}: {', '.join(ch[lv]['cases'])}" for lv in lvs if lv in ch) for ci, ch in enumerate(chains)] + [""]
     return L
+
+
+def scheme_orbit_lines(spreads):
+    """Markdown lines comparing the bending schemes per orbit (as scheme_lines, per orbit) at each
+    level where either scheme's repeats split into two or more orbits (orbits.py): at one level the
+    orbits of the two schemes are matched one to one by the closest mean C_eff (orbit_chains with
+    the schemes in place of levels); [] where no such level exists."""
+    L = []
+    for k, g in scheme_groups(spreads).items():
+        rows = []
+        for lv, s in g.items():
+            schemes = sorted(s, key=lambda b: (b != "meyer", b))[:2]
+            orbits = [(b, orbit_samples(s[b], SPREAD_KEYS)) for b in schemes]
+            if all(len(o) < 2 for _, o in orbits):
+                continue
+            for ch in orbit_chains(orbits):
+                if len(ch) < 2:
+                    continue
+                for key in SPREAD_KEYS:
+                    a, b = (ch[x]["stats"].get(key) for x in schemes)
+                    if a is None or b is None:
+                        continue
+                    diff = "– (one run)"
+                    if min(a[2], b[2]) >= 2 and a[0]:
+                        w = welch(a, b)
+                        diff = (f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
+                                + ("differ" if w["p"] < P_SHOWN else "no difference shown"))
+                    rows.append(f"| {LABELS[key]} | {lv} | {_orbit_cell(a)} | {_orbit_cell(b)} | {diff} |")
+        if rows:
+            C, shape, r_p, K, Ca = k
+            L += [f"**C = {C:g}, {shape} r_p {r_p:g}, K {K:g}, Ca {Ca:g}: the schemes per orbit** (at each "
+                  "level where a scheme's repeats split, the two schemes' orbits matched by the closest "
+                  "mean C_eff; orbits without a partner left out)", "",
+                  "| quantity | level | meyer | energy | difference (t, ν, p) |", "|---" * 5 + "|"] + rows + [""]
+    return L
+
+
+def _orbit_cell(st):
+    """An orbit's "mean ± s.e. [runs]" (one run: its value [1]), "–" without one."""
+    if st is None:
+        return "–"
+    return f"{st[0]:.4g} [1]" if st[2] < 2 else _mean_cell(st)
+
+
+def orbit_changes(spreads, key="C_eff"):
+    """Per orbit (orbit_groups) the change of quantity key's mean between successive levels where
+    the orbit has at least two runs at both: [{"model", "orbit" (letter), "lo", "hi", "a", "b",
+    "cases_lo", "cases_hi", and welch's keys}], and the orbits found at one level only as
+    {"model", "orbit", "only" (level), "a", "cases"}."""
+    out = []
+    for k, (levels, chains) in orbit_groups(spreads).items():
+        lvs = [lv for lv, _ in levels]
+        for ci, ch in enumerate(chains):
+            if len(ch) == 1:
+                (lv, o), = ch.items()
+                out.append({"model": k, "orbit": _orbit_name(ci), "only": lv, "a": o["stats"][key],
+                            "cases": o["cases"]})
+            for la, lb in zip(lvs, lvs[1:]):
+                if la in ch and lb in ch and min(ch[la]["stats"][key][2], ch[lb]["stats"][key][2]) >= 2:
+                    a, b = ch[la]["stats"][key], ch[lb]["stats"][key]
+                    out.append(dict(welch(a, b), model=k, orbit=_orbit_name(ci), lo=la, hi=lb, a=a, b=b,
+                                    cases_lo=ch[la]["cases"], cases_hi=ch[lb]["cases"]))
+    return out

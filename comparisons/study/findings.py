@@ -100,9 +100,10 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
     distinct runs (default MIN_REPEATS; 2 also gives the pairs that counted_spread weighs) gives
     the sample standard deviation of their C_eff ("sd") and of their ℓ_eff ("sd_l", None unless
     every one has an ℓ_eff), "by_key": that of each of SPREAD_KEYS that every one of them has,
-    "mean_by_key" their means and "values_by_key" the values. Returns {physics key: {"sd", "sd_l",
-    "by_key", "mean_by_key", "values_by_key", "n", "cases"}}; parameters without such a set are
-    absent."""
+    "mean_by_key" their means, "values_by_key" the values and "se_by_key" each run's own standard
+    error (value_se; None where a run has none), in the order of "cases". Returns {physics key:
+    {"sd", "sd_l", "by_key", "mean_by_key", "values_by_key", "se_by_key", "n", "cases"}};
+    parameters without such a set are absent."""
     groups = {}
     for r in recs:
         if r["copied"] or r["t0"] is None or r["t0"] < LONG_WINDOW or None in (r["alpha"], r["beta"]):
@@ -120,13 +121,14 @@ def run_to_run(recs, min_runs=MIN_REPEATS):
             if len(distinct) > len(best):
                 best = list(distinct.values())
         if len(best) >= max(2, min_runs):
-            by_key, mean_by_key, values = {}, {}, {}
+            by_key, mean_by_key, values, ses = {}, {}, {}, {}
             for k in SPREAD_KEYS:
-                xs = [value_se(r["s"], k)[0] for r in best]
-                if None not in xs:
-                    by_key[k], mean_by_key[k], values[k] = statistics.stdev(xs), statistics.fmean(xs), xs
+                xs = [value_se(r["s"], k)[:2] for r in best]
+                if None not in (x for x, _ in xs):
+                    values[k], ses[k] = [x for x, _ in xs], [e for _, e in xs]
+                    by_key[k], mean_by_key[k] = statistics.stdev(values[k]), statistics.fmean(values[k])
             out[key] = {"sd": by_key["C_eff"], "sd_l": by_key.get("l_eff"), "by_key": by_key,
-                        "mean_by_key": mean_by_key, "values_by_key": values, "n": len(best),
+                        "mean_by_key": mean_by_key, "values_by_key": values, "se_by_key": ses, "n": len(best),
                         "cases": [f"{r['study']}/{r['case']}" for r in best]}
     return out
 
@@ -586,7 +588,7 @@ def _mean_change(c):
 def _ensemble_text(recs):
     """The mesh row's comparison of the means over repeats of one start (comparisons/study/ensemble.py:
     Welch's test) for C_eff, and the records it rests on; ("", []) without repeats at two levels."""
-    from .ensemble import P_SHOWN, level_changes     # ensemble imports this module
+    from .ensemble import P_SHOWN, level_changes, orbit_changes     # ensemble imports this module
     changes = level_changes(_run_spreads(recs))
     if not changes:
         return "", []
@@ -598,7 +600,22 @@ def _ensemble_text(recs):
         parts.append(f"K {K:g}, Ca {Ca:g}, {bending} bending: {_mean_change(c)}: "
                      + ("the mesh moves the mean long-time orbit (change shown)" if c["p"] < P_SHOWN else
                         "no change of the mean shown"))
-    return "means over repeats of one start (Welch's test, ladder report): " + "; ".join(parts), used
+    orbits = [f"K {c['model'][3]:g}, Ca {c['model'][4]:g}, {c['model'][5]} bending, orbit {c['orbit']}: "
+              + _orbit_change(c) for c in orbit_changes(_run_spreads(recs))]
+    return ("means over repeats of one start (Welch's test, ladder report): " + "; ".join(parts)
+            + ("; where a level's repeats reached different orbits (the ladder report's gap rule), per "
+               "orbit: " + "; ".join(orbits) if orbits else "")), used
+
+
+def _orbit_change(c):
+    """One entry of ensemble.orbit_changes as text: the orbit's level change, or where it was found
+    at one level only."""
+    from .ensemble import P_SHOWN                    # ensemble imports this module
+    if "only" in c:
+        m, sd, n = c["a"]
+        return (f"found at level {c['only']} only (no other level's repeats of that start reached it), C_eff {m:.3g}" + (f" ± {sd / math.sqrt(n):.2g}" if sd else "")
+                + f" [{n} run{'s' if n > 1 else ''}]")
+    return _mean_change(c) + (": change shown" if c["p"] < P_SHOWN else ": no change shown")
 
 
 def _spread_pair_text(c, lo, hi):
@@ -636,12 +653,19 @@ def level2_caveats(recs):
                 f"level {hi['level']} gives C_eff {_pm(c['v_hi'], c['e_hi'])}{fold(c['folded_hi'])} "
                 f"({hi['study']}/{hi['case']}) against {_pm(c['v_lo'], c['e_lo'])}{fold(c['folded_lo'])} "
                 f"at level 2 ({lo['study']}/{lo['case']}), {c['pct']:+.0f} %, {c['z']:+.1f}σ")
-    from .ensemble import P_SHOWN, level_changes     # ensemble imports this module
-    for c in level_changes(_run_spreads(recs)):
+    from .ensemble import P_SHOWN, level_changes, orbit_changes     # ensemble imports this module
+    spreads = _run_spreads(recs)
+    for c in level_changes(spreads):
         if c["lo"] == 2 and c["p"] < P_SHOWN:
             C, shape, r_p, K, Ca, bending = c["model"]
             out.setdefault((shape, r_p, K, Ca, C, bending), []).append(
                 f"the mean C_eff over repeats of one start moves: {_mean_change(c)}")
+    for c in orbit_changes(spreads):
+        # per orbit: one that moves from level 2, or a level-2 orbit no finer level reached
+        if c.get("lo") == 2 and c["p"] < P_SHOWN or c.get("only") == 2:
+            C, shape, r_p, K, Ca, bending = c["model"]
+            out.setdefault((shape, r_p, K, Ca, C, bending), []).append(
+                f"per orbit (gap rule), orbit {c['orbit']} {_orbit_change(c)}")
     return {k: "; ".join(v) for k, v in out.items()}
 
 

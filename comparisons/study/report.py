@@ -6,7 +6,7 @@ import os
 from bim_capsule.io.atomic import write_json_atomic, write_text_atomic
 
 from .early import FLOOR_FILE, early_lines, read_early, refresh_early
-from .ensemble import ensemble_lines, scheme_lines
+from .ensemble import ensemble_lines, scheme_lines, scheme_orbit_lines
 from .findings import case_records, run_to_run
 from .ladder import REL_TOL, ladder_lines
 from .plots import study_figures
@@ -138,7 +138,8 @@ def render_study_report(study, rows, figures, command, wall_s=None, generated=No
     if study.report.ladder:
         L += ["## Mesh convergence", ""] + ladder_lines(rows, study.report.ladder, spreads)
     if study.report.ladder and spreads:
-        L += ["## Mesh convergence of the repeats' means", ""] + ensemble_lines(spreads) + scheme_lines(spreads)
+        L += ["## Mesh convergence of the repeats' means", ""] + (ensemble_lines(spreads) + scheme_lines(spreads)
+                                                                   + scheme_orbit_lines(spreads))
     if study.report.ladder and study.report.early:
         L += ["## Short-time mesh convergence", ""] + early_lines(
             early or [(c, None, None) for c, _, _ in rows], study.report.early, study.report.ladder)
