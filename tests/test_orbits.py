@@ -118,3 +118,27 @@ def test_the_schemes_are_compared_per_orbit():
     assert text.count("| C_eff |") == 1
     assert scheme_orbit_lines(run_to_run(_records(_runs(3, [1.0, 1.02]) + _runs(3, [1.2, 1.22], bending="energy")),
                                          min_runs=2)) == []
+
+
+def test_the_verdict_of_the_means_uses_welchs_test_per_change():
+    """mean_verdict: a change of 1 % with a t·σ band of 2 % is within 5 % from level 2; one of 20 %
+    at p < 0.05 is "not by level 3"; a 1 % change with a band of ±8 % is undecided; a level with one
+    run gives no error; and the verdict table gets one row per orbit seen at two levels."""
+    from comparisons.study.verdict import mean_rows, mean_verdict
+    a, b = (1.0, 0.01, 5), (1.01, 0.01, 5)
+    w = welch(a, b)
+    assert mean_verdict([a, b], [2, 3]) == (f"level 2 (so level 3 too): changes ≤ "
+                                            f"{100 * (0.01 + w['t95'] * w['se']) / 1.01:.2g} % incl. t·σ")
+    assert mean_verdict([(1.0, 0.05, 6), (1.2, 0.05, 4)], [2, 3]).startswith("not by level 3: last change 17 % (p ")
+    assert mean_verdict([(1.0, 0.05, 3), (1.01, 0.05, 3)], [2, 3]).startswith("undecided: last change 0.99 % ± ")
+    assert mean_verdict([(1.0, None, 1), (1.01, 0.05, 3)], [2, 3]) == "undecided: last change 0.99 %, one run at a level"
+    assert mean_verdict([None, (1.0, 0.1, 3)], [2, 3]) == "–"
+    # three levels: within 5 % only from the level after which every change is
+    assert mean_verdict([(0.8, 0.01, 4), (1.0, 0.01, 4), (1.005, 0.01, 4)], [2, 3, 4]).startswith("level 3 (so level 4 too)")
+    spreads = run_to_run(_records(_runs(2, [1.0, 1.02, 1.01]) + _runs(3, [0.5, 0.51, 1.0, 1.02])), min_runs=2)
+    rows = mean_rows(spreads)
+    assert [(r[0].split(": ")[-1], r[1], r[2]) for r in rows] == [("repeats' means, orbit A", [2, 3], "means of 3/2 runs")]
+    # the same mean at both levels, but with two runs at level 3 (ν ≈ 2) the band is ±5.9 %
+    assert rows[0][3][0] == "undecided: last change 0 % ± 5.9 % (t·σ)"
+    plain = mean_rows(run_to_run(_records(_runs(2, [1.0, 1.02]) + _runs(3, [1.01, 1.0])), min_runs=2))
+    assert [r[0].split(": ")[-1] for r in plain] == ["repeats' means"]

@@ -4,6 +4,7 @@ and quantity, from the long-window analyses (ladder.py) and the short-time traje
     window_verdict(vals, ses)       C_eff, ℓ_eff, Δθ±/θ̄, C_b over the analysis window
     class_verdict(classes)          the orbit class per level
     early_verdict(row, floors)      p, n at a fixed time T
+    mean_verdict(samples, levels)   the same for the means over repeats of one start (mean_rows: per orbit)
     verdict_lines(rows, early, times, axis)   the report section: two tables, one row per group
 
 A level L is "converged to 5 %" when the changes from L on are shown to be that small, counting
@@ -67,6 +68,62 @@ def window_verdict(vals, ses, levels):
     return f"undecided: last change {_pct(d / scale)} ± {_pct(sd / scale)}"
 
 
+def mean_verdict(samples, levels):
+    """Verdict (text) of one quantity's means over repeats of one start (or of one orbit of them):
+    samples (mean, s.d., runs) per level (None where missing), as window_verdict but each change
+    compared by Welch's test (ensemble.welch) with Student's 97.5 % point at its ν in place of 2σ
+    (few runs per level) and "not by level N" when the last change is shown (p < ensemble.P_SHOWN)."""
+    from .ensemble import P_SHOWN, welch              # ensemble imports ladder, which this module does
+    have = [(lv, s) for lv, s in zip(levels, samples) if s is not None]
+    if len(have) < 2 or not have[-1][1][0]:
+        return "–"
+    scale = abs(have[-1][1][0])
+    first, last = None, None
+    for i in range(len(have) - 2, -1, -1):
+        (la, a), (_, b) = have[i], have[i + 1]
+        w = welch(a, b) if min(a[2], b[2]) >= 2 else None
+        band = abs(b[0] - a[0]) + (w["t95"] * w["se"] if w else 0.0)
+        if last is None:
+            last = (abs(b[0] - a[0]), w, band)
+        if w is None or band > REL_TOL * scale:
+            break
+        first = la
+    finest = have[-1][0]
+    if first is not None:
+        more = f" (so level {finest} too)" if first < finest else ""
+        return f"level {first}{more}: changes ≤ {_pct(last[2] / scale)} incl. t·σ"
+    d, w, band = last
+    if w is None:
+        return f"undecided: last change {_pct(d / scale)}, one run at a level"
+    if w["p"] < P_SHOWN:
+        return f"not by level {finest}: last change {_pct(d / scale)} (p {w['p']:.2g})"
+    return f"undecided: last change {_pct(d / scale)} ± {_pct(w['t95'] * w['se'] / scale)} (t·σ)"
+
+
+def mean_rows(spreads):
+    """Verdict table rows of the means over repeats of one start, per orbit where a level's repeats
+    split (ensemble.orbit_groups; one orbit, the plain mean, where none does): [(label, levels,
+    class cell, cells per WINDOW key)]."""
+    from .ensemble import _label, _orbit_name, ensemble_groups
+    from .orbits import orbit_chains, orbit_samples
+    out = []
+    for k, g in ensemble_groups(spreads).items():
+        levels = [lv for lv, _ in g]
+        per = [(lv, orbit_samples(e, [key for key, _ in WINDOW])) for lv, e in g]
+        chains = orbit_chains(per)
+        split = any(len(o) > 1 for _, o in per)
+        for ci, ch in enumerate(chains):
+            if len(ch) < 2:
+                continue
+            runs = "/".join(str(ch[lv]["stats"]["C_eff"][2]) for lv in levels if lv in ch)
+            cells = [mean_verdict([ch[lv]["stats"].get(key) if lv in ch else None for lv in levels],
+                                  levels) for key, _ in WINDOW]
+            name = f", orbit {_orbit_name(ci)}" if split else ""
+            out.append((f"{_label(k)}: repeats' means{name}", [lv for lv in levels if lv in ch],
+                        f"means of {runs} runs", cells))
+    return out
+
+
 def class_verdict(classes):
     """The orbit class per level [(level, class)]: 'the same from level L' or the sequence."""
     if len(classes) < 2:
@@ -127,7 +184,10 @@ def verdict_lines(rows, early, times, axis="capsule.level", spreads=None):
          f"N\" when the last change is resolved and larger, \"undecided\" when its error band is wider. "
          f"At short times (p, n unit vectors): the estimated distance E from the limit (previous section) "
          f"≤ {REL_TOL:g}; \"not shown\" when the changes do not shrink. Drift velocities and the trend of "
-         f"C_b are near zero and get no relative verdict (see the mesh-convergence tables).", ""]
+         f"C_b are near zero and get no relative verdict (see the mesh-convergence tables). Rows \"repeats' "
+         f"means\": the means over repeats of one start (per orbit where a level's repeats split: the "
+         f"section \"Mesh convergence of the repeats' means\"), each change with Student's 97.5 % point "
+         f"at Welch's ν in place of 2 (t·σ), \"not by level N\" when the last change is shown (p < 0.05).", ""]
     groups = ladder_groups(rows, axis)
     if groups:
         L += ["| group | levels | class | " + " | ".join(n for _, n in WINDOW) + " |",
@@ -139,6 +199,8 @@ def verdict_lines(rows, early, times, axis="capsule.level", spreads=None):
                 vals, ses, _, _ = with_spread(g, key, spreads)
                 cells.append(window_verdict(vals, ses, levels))
             cls = class_verdict([(lv, s.get("orbit_class") or s.get("orbit_type") or "?") for lv, _, s in g])
+            L.append(f"| {label} | {', '.join(map(str, levels))} | {cls} | " + " | ".join(cells) + " |")
+        for label, levels, cls, cells in mean_rows(spreads):
             L.append(f"| {label} | {', '.join(map(str, levels))} | {cls} | " + " | ".join(cells) + " |")
         L.append("")
     egroups = ladder_groups(early or [], axis) if times else {}
