@@ -370,3 +370,12 @@ def test_repeats_of_one_start_are_not_different_orientations_and_their_own_sprea
                                run("a60", 60.0, 1.19)))
     text, _, v = long_time_orbits(far)
     assert v is not None and "one start only" not in text
+    # repeats of one start in different classes: still one start, more than one orbit, no verdict
+    # (before, the classes' branch came first and gave this start a "no" about orientations)
+    mixed = case_records(entries(run("a29", 29.0, 1.56), run("a30", 30.0, 1.19),
+                                 ("s", "a31", analysis(C=50.0, alpha=math.radians(31.0), C_eff=2.5, C_eff_se=0.1,
+                                                       window=(750.0, 1500.0), cls="plane-crossing"), None)))
+    text, used, v = long_time_orbits(mixed)
+    assert v is None and len(used) == 3
+    assert ("one start only (3 runs within 2° of one of them: repeats, not different orientations); they reach "
+            "more than one orbit: the classes differ (a29 kayaking, a30 kayaking, a31 plane-crossing)") in text

@@ -342,6 +342,22 @@ def long_time_orbits(recs):
         rr = next((r["run_to_run"] for r in g if r.get("run_to_run")), None)
         classes = sorted({r["cls"] or "?" for r in g})
         desc = f"K {key[2]:g}, Ca {key[3]:g}, level {key[4]}, rtol {key[5]:g}: "
+        if one_start(g):
+            # every start within REPEAT_DEG: these are one start's repeats, whose own scatter is the
+            # run-to-run spread; compared on their within-run errors alone (classes first), they say
+            # whether that start reaches one orbit or several, not whether different orientations do
+            head = desc + (f"one start only ({len(g)} runs within {REPEAT_DEG:g}° of one of them: "
+                           "repeats, not different orientations); ")
+            if len(classes) > 1:
+                texts.append(head + "they reach more than one orbit: the classes differ (" + ", ".join(
+                    f"{r['case']} {r['cls']}" for r in g) + ")")
+                continue
+            same, detail = _same_orbit(g, None)
+            texts.append(head + "on their within-run errors alone "
+                         + ("not compared: C_eff without an error in some" if detail is None else
+                            ("they reach one orbit" if same else "they reach more than one orbit")
+                            + f" ({detail})"))
+            continue
         if len(classes) > 1:
             text = desc + "no: the classes differ (" + ", ".join(
                 f"{r['case']} {r['cls']}" + ("" if v is None else f" C_eff {_pm(v, e)}")
@@ -355,17 +371,6 @@ def long_time_orbits(recs):
                          f"{_spread_text(rr)}")
             texts.append(text)
             verdicts.append((key, "no"))
-            continue
-        if one_start(g):
-            # every start within REPEAT_DEG: these are one start's repeats, whose own scatter is the
-            # run-to-run spread; compared on their within-run errors alone, they say whether that
-            # start reaches one orbit or several, not whether different orientations do
-            same, detail = _same_orbit(g, None)
-            texts.append(desc + f"one start only ({len(g)} runs within {REPEAT_DEG:g}° of one of them: "
-                         "repeats, not different orientations); on their within-run errors alone "
-                         + ("not compared: C_eff without an error in some" if detail is None else
-                            ("they reach one orbit" if same else "they reach more than one orbit")
-                            + f" ({detail})"))
             continue
         same, detail = _same_orbit(g, rr)
         if detail is None:
