@@ -142,3 +142,24 @@ def test_the_verdict_of_the_means_uses_welchs_test_per_change():
     assert rows[0][3][0] == "undecided: last change 0 % ± 5.9 % (t·σ)"
     plain = mean_rows(run_to_run(_records(_runs(2, [1.0, 1.02]) + _runs(3, [1.01, 1.0])), min_runs=2))
     assert [r[0].split(": ")[-1] for r in plain] == ["repeats' means"]
+
+
+def test_the_repeats_figure_is_drawn_per_group_and_an_interrupted_save_keeps_the_old_one(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+    from comparisons.plots.save import save_figure
+    from comparisons.study.plots import plot_repeats
+    spreads = run_to_run(_records(_runs(2, [1.0, 1.02, 1.01]) + _runs(3, [0.5, 0.51, 1.0, 1.02])), min_runs=2)
+    paths = plot_repeats(spreads, str(tmp_path / "repeats"))
+    assert [p[-3:] for p in paths] == ["png", "pdf"] and all((tmp_path / p).stat().st_size > 1000 for p in paths)
+    assert plot_repeats({}, str(tmp_path / "none")) is None and not (tmp_path / "none.png").exists()
+    # save_figure writes a temporary file and renames it: a save that fails leaves the old figure
+    before = (tmp_path / "repeats.png").read_bytes()
+
+    def broken(self, fname, **kw):
+        open(fname, "wb").write(b"partial")
+        raise KeyboardInterrupt
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(KeyboardInterrupt):
+        save_figure(Figure(), str(tmp_path / "repeats"))
+    assert (tmp_path / "repeats.png").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["repeats.pdf", "repeats.png"]

@@ -7,13 +7,20 @@ MAX_POINTS = 20000          # scatter plots are thinned to at most this many poi
 
 
 def save_figure(fig, stem):
-    """Write a matplotlib Figure to stem.png (150 dpi) and stem.pdf (folder created); return both paths."""
+    """Write a matplotlib Figure to stem.png (150 dpi) and stem.pdf (folder created; each written to a
+    temporary file and renamed); return both paths."""
     folder = os.path.dirname(os.path.abspath(stem))
     os.makedirs(folder, exist_ok=True)
     paths = []
     for ext, kw in (("png", {"dpi": 150}), ("pdf", {})):
         path = f"{stem}.{ext}"
-        fig.savefig(path, bbox_inches="tight", **kw)
+        tmp = f"{stem}.tmp-{os.getpid()}.{ext}"
+        try:                        # a temporary file, then renamed: an interrupted save leaves the old figure
+            fig.savefig(tmp, bbox_inches="tight", format=ext, **kw)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
         paths.append(path)
     return paths
 

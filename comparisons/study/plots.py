@@ -145,9 +145,57 @@ def plot_early(groups, stem):
     return save_figure(fig, stem)
 
 
-def study_figures(study, rows, results_dir, runs_dir, early=None):
+def plot_repeats(spreads, stem):
+    """The repeats of one start per level (ensemble.ensemble_groups): each run's C_eff and ℓ_eff ±
+    its own standard error against the level (spread sideways), coloured by its long-time orbit
+    (orbits.py's gap rule, the orbits of successive levels matched: orbit_chains), with each orbit's
+    mean ± its standard error s/√n as a bar; one column per group (PNG + PDF). None without groups."""
+    import numpy as np
+    from matplotlib.figure import Figure
+    from ..plots.save import save_figure
+    from .ensemble import _orbit_name, ensemble_groups
+    from .orbits import orbit_chains, orbit_samples
+    groups = ensemble_groups(spreads)
+    if not groups:
+        return None
+    fig = Figure(figsize=(3.6 * len(groups) + 0.8, 6.0))
+    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
+    for j, (k, g) in enumerate(groups.items()):
+        per = [(lv, orbit_samples(e, ["C_eff", "l_eff"])) for lv, e in g]
+        chains = orbit_chains(per)
+        entries = dict(g)
+        for i, (key, name) in enumerate((("C_eff", "C_eff"), ("l_eff", "ℓ_eff"))):
+            ax = fig.add_subplot(2, len(groups), i * len(groups) + j + 1)
+            for ci, ch in enumerate(chains):
+                col = colours[ci % len(colours)]
+                for lv, o in ch.items():
+                    e = entries[lv]
+                    vals, ses = e["values_by_key"].get(key), (e.get("se_by_key") or {}).get(key)
+                    if vals is None:
+                        continue
+                    xs = lv + 0.25 * (np.arange(len(o["runs"])) - (len(o["runs"]) - 1) / 2) / max(1, len(o["runs"]))
+                    ax.errorbar(xs + 0.06 * ci, [vals[r] for r in o["runs"]],
+                                yerr=[(ses or [None] * len(vals))[r] or 0.0 for r in o["runs"]],
+                                fmt="o", ms=3, lw=0.8, color=col,
+                                label=f"orbit {_orbit_name(ci)}" if lv == min(ch) else None)
+                    m, sd, n = o["stats"][key]
+                    ax.errorbar([lv + 0.2], [m], yerr=[sd / np.sqrt(n) if sd else 0.0], fmt="_", ms=14,
+                                mew=2, color=col, capsize=3)
+            ax.set_xticks([lv for lv, _ in g])
+            ax.set_xlabel("mesh level")
+            ax.set_ylabel(name)
+            if i == 0:
+                C, shape, r_p, K, Ca, bending = k
+                ax.set_title(f"C = {C:g}, {bending} bending\n{shape} r_p {r_p:g}, K {K:g}, Ca {Ca:g}", fontsize=8)
+                ax.legend(fontsize=7)
+    fig.suptitle("Repeats of one start: each run ± its own error, the orbits' means ± s/√n (bars)", y=1.02)
+    return save_figure(fig, stem)
+
+
+def study_figures(study, rows, results_dir, runs_dir, early=None, spreads=None):
     """The study-level figures into results_dir/NAME/figures/; returns {name: [png, pdf]}.
-    early: the rows of report.early_rows, for the short-time convergence figure ([report].early)."""
+    early: the rows of report.early_rows, for the short-time convergence figure ([report].early);
+    spreads: a ladder's run-to-run repeats (report.run_spreads), for the repeats' figure."""
     folder = os.path.join(results_dir, study.name, "figures")
     out = {}
     if early and study.report.ladder:
@@ -155,6 +203,10 @@ def study_figures(study, rows, results_dir, runs_dir, early=None):
         groups = ladder_groups(early, study.report.ladder)
         if groups:
             out["early"] = plot_early(groups, os.path.join(folder, "early"))
+    if spreads and study.report.ladder:
+        rep = plot_repeats(spreads, os.path.join(folder, "repeats"))
+        if rep:
+            out["repeats"] = rep
     analysed = [r for r in rows if r[1]]
     if not analysed:
         return out

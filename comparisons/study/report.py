@@ -194,8 +194,9 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                           study.report.early[-1])
         early = early_rows(study, results_dir)
     old = read_json(os.path.join(base, "study.json")) or {}
+    spreads = run_spreads(study, results_dir, studies_dir) if study.report.ladder else None
     if figures:
-        figs = study_figures(study, rows, results_dir, runs_dir, early)
+        figs = study_figures(study, rows, results_dir, runs_dir, early, spreads)
     else:                                   # not redrawn: the ones drawn before whose picture (the
         figs = {k: [os.path.join(base, p) for p in v]     # first file; a PDF beside it is not in git)
                 for k, v in (old.get("figures") or {}).items()     # is still on disk
@@ -220,7 +221,6 @@ def write_study_outputs(study, results_dir, records=(), wall_s=None, figures=Tru
                              "orbit_type": (s or {}).get("orbit_type"), "C_eff": (s or {}).get("C_eff"),
                              "l_eff": (s or {}).get("l_eff"),
                              "converged": ((s or {}).get("convergence") or {}).get("converged")})
-    spreads = run_spreads(study, results_dir, studies_dir) if study.report.ladder else None
     render = lambda generated: render_study_report(study, rows, doc["figures"], command, wall_s,  # noqa: E731
                                                    generated=generated, early=early, progress=progress,
                                                    spreads=spreads)
