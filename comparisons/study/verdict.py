@@ -36,6 +36,18 @@ def _pct(x):
     return f"{100 * x:.0f} %" if abs(x) >= 1 else f"{100 * x:.2g} %"
 
 
+def _first_within(changes, scale):
+    """The coarsest level from which every change's band (change + its error term) is within
+    REL_TOL of scale: changes [(level, |change|, error, band or None without an error)] between
+    successive levels, coarsest first; None when the last one is not."""
+    first = None
+    for la, _, _, band in reversed(changes):
+        if band is None or band > REL_TOL * scale:
+            break
+        first = la
+    return first
+
+
 def window_verdict(vals, ses, levels):
     """Verdict (text) of one long-window quantity: vals, ses per level (None where missing)."""
     q = sequence(vals, ses)
@@ -46,16 +58,11 @@ def window_verdict(vals, ses, levels):
     if ref == 0:
         return "–"
     scale = abs(ref)
-    first, last_band = None, None
-    for i in range(len(have) - 2, -1, -1):
-        (la, a, sa), (_, b, sb) = have[i], have[i + 1]
+    changes = []
+    for (la, a, sa), (_, b, sb) in zip(have, have[1:]):
         sd = (sa ** 2 + sb ** 2) ** 0.5 if sa is not None and sb is not None else None
-        band = abs(b - a) + Z_RESOLVED * (sd or 0.0)
-        if last_band is None:
-            last_band = (abs(b - a), sd, band)
-        if sd is None or band > REL_TOL * scale:
-            break
-        first = la
+        changes.append((la, abs(b - a), sd, abs(b - a) + Z_RESOLVED * sd if sd is not None else None))
+    first, last_band = _first_within(changes, scale), changes[-1][1:]
     finest = have[-1][0]
     if first is not None:
         more = f" (so level {finest} too)" if first < finest else ""
@@ -78,16 +85,11 @@ def mean_verdict(samples, levels):
     if len(have) < 2 or not have[-1][1][0]:
         return "–"
     scale = abs(have[-1][1][0])
-    first, last = None, None
-    for i in range(len(have) - 2, -1, -1):
-        (la, a), (_, b) = have[i], have[i + 1]
+    changes = []
+    for (la, a), (_, b) in zip(have, have[1:]):
         w = welch(a, b) if min(a[2], b[2]) >= 2 else None
-        band = abs(b[0] - a[0]) + (w["t95"] * w["se"] if w else 0.0)
-        if last is None:
-            last = (abs(b[0] - a[0]), w, band)
-        if w is None or band > REL_TOL * scale:
-            break
-        first = la
+        changes.append((la, abs(b[0] - a[0]), w, abs(b[0] - a[0]) + w["t95"] * w["se"] if w else None))
+    first, last = _first_within(changes, scale), changes[-1][1:]
     finest = have[-1][0]
     if first is not None:
         more = f" (so level {finest} too)" if first < finest else ""
