@@ -67,7 +67,8 @@ def test_the_section_compares_the_levels_means_with_their_scatter():
     # the rank test's check: three against three wholly separated runs give its smallest p, 0.1
     assert f"+50.0 % (+{w['t']:.1f}, {w['nu']:.1f}, {w['p']:.2g}; rank p 0.1)" in row
     assert "change shown" in row and "within 5% not shown" in row
-    assert "ℓ_eff | 3.2 ± 0 [3] | 3.2 ± 0 [3] | +0.0 % (+0.0, inf, 1; rank p 1) | L2→L3: change not shown; within 5% |" \
+    # ℓ_eff the same in every run: its mean is known to the runs' own errors (0.01 / √3), not to 0
+    assert "ℓ_eff | 3.2 ± 0.0058 [3] | 3.2 ± 0.0058 [3] | +0.0 % (+0.0, 4.0, 1; rank p 1) | L2→L3: change not shown; within 5% |" \
         in text
     # the same means closer together than their scatter: not shown
     close = "\n".join(ensemble_lines(_spreads([1.0, 1.2, 0.8], [1.1, 1.3, 0.9])))

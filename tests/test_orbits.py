@@ -85,7 +85,8 @@ def test_the_report_gives_each_orbit_its_own_mean_and_change():
     row = next(line for line in text.splitlines() if line.startswith("| A | C_eff"))
     assert "| 1.01 ± 0.0058 [3] | 1.01 ± 0.01 [2] |" in row and f"({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g};" in row
     assert "change not shown" in row
-    assert "| B | C_eff | – | 0.505 ± 0.005 [2] | – (orbit found at level 3 only) | – |" in text
+    # the lower orbit's two runs scatter less (s.d. 0.0071) than their own errors (0.01): the latter count
+    assert "| B | C_eff | – | 0.505 ± 0.0071 [2] | – (orbit found at level 3 only) | – |" in text
     changes = orbit_changes(spreads)
     assert [(c["orbit"], c.get("lo"), c.get("only")) for c in changes] == [("A", 2, None), ("B", None, 3)]
     assert orbit_lines(run_to_run(_records(_runs(2, [1.0, 1.02]) + _runs(3, [1.01, 1.0])), min_runs=2)) == []
@@ -97,7 +98,7 @@ def test_a_level2_orbit_no_finer_level_reaches_is_a_caveat_and_the_mesh_row_name
     the caveat beside level-2 answers says; the orbit both levels have is compared on its own."""
     recs = _records(_runs(2, [0.5, 0.51, 1.0, 1.02]) + _runs(3, [1.0, 1.02]))
     cav = level2_caveats(recs)[("curved", 4.8, 0.36, 0.12, 50.0, "meyer")]
-    assert "orbit A found at level 2 only" in cav and "C_eff 0.505 ± 0.005 [2 runs]" in cav
+    assert "orbit A found at level 2 only" in cav and "C_eff 0.505 ± 0.0071 [2 runs]" in cav
     assert "the mean C_eff over repeats of one start moves" not in cav
     text = mesh_convergence(recs)[0]
     assert "per orbit: K 0.36, Ca 0.12, meyer bending, orbit A: found at level 2 only" in text
@@ -163,3 +164,16 @@ def test_the_repeats_figure_is_drawn_per_group_and_an_interrupted_save_keeps_the
         save_figure(Figure(), str(tmp_path / "repeats"))
     assert (tmp_path / "repeats.png").read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["repeats.pdf", "repeats.png"]
+
+
+def test_a_mean_is_known_no_better_than_its_runs_own_errors():
+    """mean_sample: two runs 0.004 apart with own errors 0.018 and 0.019 (the energy scheme's lower
+    level-3 orbit, a start and its mirror image) give s = rms(0.018, 0.019), not their s.d.
+    0.0028; runs that scatter more than their errors keep their s.d.; one run keeps its own error."""
+    from comparisons.study.orbits import mean_sample
+    m, s, n = mean_sample([1.1881, 1.1918], [0.018, 0.019])
+    assert (m, n) == (pytest.approx(1.18995), 2) and s == pytest.approx(np.sqrt((0.018 ** 2 + 0.019 ** 2) / 2))
+    assert mean_sample([1.0, 1.2, 0.8], [0.01] * 3)[1] == pytest.approx(0.2)
+    assert mean_sample([1.0], [0.05]) == (1.0, 0.05, 1)
+    assert mean_sample([1.0, 1.2], None)[1] == pytest.approx(np.std([1.0, 1.2], ddof=1))
+    assert mean_sample([1.0], None) == (1.0, None, 1)

@@ -2,7 +2,7 @@
 perturbations of the size of the numerics (C = 50: c50-robustness), one run per level cannot show
 convergence, but the mean over the repeats of that start at each level can.
 
-    sample(e, key)                       (mean, s.d., runs) of one level's repeats
+    sample(e, key)                       (mean, s, runs) of one level's repeats (orbits.mean_sample)
     ensemble_groups(spreads)             the same physics with repeats at two or more levels
     welch(a, b)                          the change of the mean between two levels, its error, p
     rank_p(xs, ys)                       the Mann–Whitney p-value: a check that assumes no normality
@@ -16,20 +16,22 @@ The repeats of a level are findings.run_to_run's: runs of one start that differ 
 or by a start at most REPEAT_DEG away, in any study (at least two). For a quantity q with values
 q_i over the n_L runs of level L (each run's own sub-window noise is in their scatter):
 
-    q̄_L = mean q_i,  s_L = sample s.d.,  σ_L = s_L / √n_L           the standard error of the mean
+    q̄_L = mean q_i,  s_L = max(sample s.d., rms σ_i),  σ_L = s_L / √n_L  the mean's standard error
     d = q̄_(L+1) − q̄_L,  σ_d = √(σ_L² + σ_(L+1)²)                    Welch's two-sample comparison
     ν = σ_d⁴ / Σ σ_L⁴ / (n_L − 1)                                    its degrees of freedom
     t = d / σ_d, p = 2 P(T_ν > |t|)                                  Student's t with ν degrees
 
 A change is shown when p < P_SHOWN = 0.05; level L is within 5 % (ladder.REL_TOL) when |d| + t_0.975,ν σ_d ≤ 5 % |q̄_(L+1)|
 (the 95 % band of the change, Student's rather than 2σ: with 2 or 3 runs per level ν is small).
+σ_i is run i's own (sub-window) standard error: a mean is known no better than its runs' own
+window noise allows, even where they scatter less (orbits.mean_sample).
 Pure functions of run_to_run's entries; units those of the quantities.
 """
 import math
 
 from .findings import SPREAD_KEYS
 from .ladder import REL_TOL
-from .orbits import Z_SPLIT, orbit_chains, orbit_samples
+from .orbits import Z_SPLIT, mean_sample, orbit_chains, orbit_samples
 
 P_SHOWN = 0.05               # a change of the mean is shown below this two-sided p-value
 LABELS = {"C_eff": "C_eff", "l_eff": "ℓ_eff", "dtheta_plus_rel": "Δθ⁺/θ̄",
@@ -37,9 +39,10 @@ LABELS = {"C_eff": "C_eff", "l_eff": "ℓ_eff", "dtheta_plus_rel": "Δθ⁺/θ̄
 
 
 def sample(e, key):
-    """(mean, sample s.d., runs) of quantity key in a run_to_run entry e, or None without it."""
-    m, sd = (e.get("mean_by_key") or {}).get(key), (e.get("by_key") or {}).get(key)
-    return None if m is None or sd is None else (m, sd, e["n"])
+    """(mean, s, runs) of quantity key in a run_to_run entry e (orbits.mean_sample: s the larger of
+    the runs' sample s.d. and the rms of their own errors), or None without it."""
+    xs = (e.get("values_by_key") or {}).get(key)
+    return None if not xs else mean_sample(xs, (e.get("se_by_key") or {}).get(key))
 
 
 def _mean_cell(st):
@@ -156,8 +159,10 @@ def ensemble_lines(spreads):
         return ["No physical parameters with repeats of one start at two or more levels yet.", ""]
     L = ["Where one start was run several times at a level (other numerics, or starts at most "
          "2° apart, any study: the run-to-run repeats of the mesh-convergence section), the mean of "
-         "each quantity over those runs ± its standard error s/√n [n runs], s the runs' sample "
-         "standard deviation (each run's own window noise is in that scatter). Change: the next "
+         "each quantity over those runs ± its standard error s/√n [n runs], s the larger of the runs' "
+         "sample standard deviation and the rms of their own (sub-window) errors: a mean is known no "
+         "better than its runs' window noise allows, even where they scatter less (runs of nearly one "
+         "trajectory, e.g. a start and its mirror image, are not independent). Change: the next "
          "level's mean minus this one's, over its standard error (Welch), with Welch's degrees of "
          f"freedom ν and the two-sided p-value (Student's t); \"shown\" when p < {P_SHOWN:g}; \"rank p\" "
          "the Mann–Whitney test's, a check that does not assume normal scatter (with 3 and 7 runs "

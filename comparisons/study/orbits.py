@@ -5,7 +5,8 @@ the mesh says nothing about either. This module splits a level's repeats into or
 in advance, matches the orbits of successive levels, and gives each orbit's sample.
 
     split_orbits(values, ses)            index groups of one level's runs, one per orbit (the gap rule)
-    orbit_samples(entry)                 per orbit: its runs' indices, cases and (mean, s.d., n) per quantity
+    mean_sample(xs, ses)                 (mean, s, n) of runs: s the larger of their scatter and own errors
+    orbit_samples(entry)                 per orbit: its runs' indices, cases and (mean, s, n) per quantity
     orbit_chains(levels)                 the orbits of successive levels (or schemes) matched one to one
 
 The gap rule: sort the runs by C_eff; two neighbours i, j belong to different orbits when
@@ -23,6 +24,19 @@ import math
 import statistics
 
 Z_SPLIT = 3.0            # neighbours farther apart than this many combined own errors: two orbits
+
+
+def mean_sample(xs, ses=None):
+    """(mean, s, n) of the runs' values xs, s the larger of their sample s.d. and the rms of their
+    own standard errors ses (where every run has one): the mean of n runs is known no better than
+    their own window noise allows, s/√n, even where they scatter less (runs that follow nearly the
+    same trajectory, e.g. a start and its mirror image, are not independent); s None for one run
+    without an own error."""
+    n = len(xs)
+    own = math.sqrt(statistics.fmean([e * e for e in ses])) if ses and None not in ses and n else None
+    sd = statistics.stdev(xs) if n >= 2 else None
+    s = max(v for v in (sd, own) if v is not None) if (sd is not None or own is not None) else None
+    return statistics.fmean(xs), s, n
 
 
 def split_orbits(values, ses, z=Z_SPLIT):
@@ -48,8 +62,8 @@ def split_orbits(values, ses, z=Z_SPLIT):
 
 def orbit_samples(entry, keys=None, z=Z_SPLIT):
     """The orbits of one level's repeats (a findings.run_to_run entry with "values_by_key" and
-    "se_by_key"): [{"runs": indices, "cases": names, "stats": {key: (mean, s.d. or None for one
-    run, n)}, "values": {key: [values]}}] in increasing mean C_eff. keys: the quantities (default
+    "se_by_key"): [{"runs": indices, "cases": names, "stats": {key: mean_sample's (mean, s, n)},
+    "values": {key: [values]}}] in increasing mean C_eff. keys: the quantities (default
     all the entry has)."""
     vals, ses = entry["values_by_key"], entry.get("se_by_key") or {}
     cv = vals["C_eff"]
@@ -62,7 +76,7 @@ def orbit_samples(entry, keys=None, z=Z_SPLIT):
                 continue
             xs = [vals[k][i] for i in g]
             values[k] = xs
-            stats_[k] = (statistics.fmean(xs), statistics.stdev(xs) if len(xs) >= 2 else None, len(xs))
+            stats_[k] = mean_sample(xs, [(ses.get(k) or [None] * len(cv))[i] for i in g])
         out.append({"runs": g, "cases": [entry["cases"][i] for i in g], "stats": stats_, "values": values})
     return out
 
