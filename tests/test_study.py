@@ -700,3 +700,19 @@ def test_a_rerun_case_counts_only_its_own_wall_time():
     assert case_wall_s({"history": hist, "wall_s_total": 1080.0}) == pytest.approx(350.0)
     assert case_wall_s({"history": hist[:2], "wall_s_total": 730.0}) == pytest.approx(730.0)
     assert case_wall_s({"wall_s_total": 5.0}) == 5.0 and case_wall_s(None) is None
+
+
+def test_a_study_in_the_background_logs_a_line_per_checkpoint(tmp_path, capsys):
+    """One local worker with stderr not a terminal (as under nohup, or pytest's capture): each case
+    says what it does and then gives simulate's checkpoint lines (rate, time left); progress=False
+    stays silent."""
+    study = S.load_study(write_study(tmp_path))
+    S.run_study(study, results_dir=str(tmp_path / "r"), workers=1, case_patterns=["slow"], figures=False,
+                sets={"run.checkpoint_every": 1e-4}, log=quiet)
+    out = capsys.readouterr().out
+    assert "tiny/slow: new, γ̇t 0 → 0.1" in out
+    lines = [ln for ln in out.splitlines() if ln.startswith("checkpoint: γ̇t ")]
+    assert lines and "of 0.1 (" in lines[-1] and "left" in lines[-1]
+    S.run_study(study, results_dir=str(tmp_path / "q"), workers=1, case_patterns=["slow"], figures=False,
+                sets={"run.checkpoint_every": 1e-4}, progress=False, log=quiet)
+    assert "checkpoint:" not in capsys.readouterr().out

@@ -79,7 +79,7 @@ def run_case(spec):
            "run_config" (the same, validated: a RunConfig), "t_end_ref" (γ̇t),
            "run_dir" (trajectory.h5 lives here), "out_dir" (small outputs, may equal run_dir),
            "analysis" (AnalysisSpec fields), "extend" (bool), "figures" (bool),
-           "reanalyze" (bool), "progress" (bool or None), "threads" (int or None)}
+           "reanalyze" (bool), "progress" (bool, None or "lines": simulate's), "threads" (int or None)}
     Returns {"case", "status" (completed | unstable | error | conflict | locked), "action",
              "t_end", "wall_s" (simulation, this call), "message", "orbit_type", "converged"}.
     Never raises: an unexpected error comes back as status "error" with its traceback.
@@ -127,6 +127,8 @@ def _run_case(spec, rec):
         t_from = stored_run(run_dir)
         t_from = t_from["t_last"] if t_from else 0.0
         t0 = time.perf_counter()
+        if spec.get("progress") == "lines":
+            print(f"{spec['study']}/{spec['case']}: {action}, γ̇t {t_from:g} → {cfg.run.t_end:g}", flush=True)
         try:
             simulate(cfg, out_dir=run_dir, resume=action != "new", force=action == "new",
                      progress=spec.get("progress"), command=f"capsule study {spec['study']}")
@@ -240,10 +242,13 @@ def _failed(spec, e):
             "converged": None}
 
 
-def _executor_local(specs, workers, on_done):
+def _executor_local(specs, workers, on_done, progress=None):
     if workers <= 1:
+        # in this process: a bar per case on a terminal; in the background (stderr not a terminal)
+        # a line per checkpoint with the rate and the time left, as `capsule run` gives there
+        case_progress = progress if progress is not None else (None if sys.stderr.isatty() else "lines")
         for s in specs:
-            on_done(run_case(dict(s, progress=None)))
+            on_done(run_case(dict(s, progress=case_progress)))
         return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -355,7 +360,7 @@ def run_study(study, results_dir="results", runs_dir=None, workers=None, schedul
         if scheduler:
             _executor_dask(specs, scheduler, on_done, scheduler_timeout)
         else:
-            _executor_local(specs, workers, on_done)
+            _executor_local(specs, workers, on_done, progress)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
