@@ -1,8 +1,10 @@
 """Which long-time orbit each repeat reached (issue 19): where runs of one start at one level fall
 apart into separate orbits (the energy scheme's C = 50 at level 3: C_eff 1.19 and 1.19 against 1.56
 and 1.60, each run's own error 0.02–0.17), a mean over all of them mixes orbits, and its change with
-the mesh says nothing about either. This module splits a level's repeats into orbits by a rule fixed
-in advance, matches the orbits of successive levels, and gives each orbit's sample.
+the mesh says nothing about either. This module splits a level's repeats into orbits by a fixed
+rule (a conventional 3σ, written down after the two level-3 orbits had been seen by eye; the report
+gives, per level, the gaps that split and the largest that did not, so that how far the split depends
+on the threshold can be read), matches the orbits of successive levels, and gives each orbit's sample.
 
     split_orbits(values, ses)            index groups of one level's runs, one per orbit (the gap rule)
     mean_sample(xs, ses)                 (mean, s, n) of runs: s the larger of their scatter and own errors
@@ -84,13 +86,13 @@ def orbit_samples(entry, keys=None, z=Z_SPLIT):
 def orbit_chains(levels):
     """Orbits of successive levels matched one to one: levels [(level, [orbit])] in increasing level
     (orbit as orbit_samples gives it; any labels in place of levels, e.g. two bending schemes at one
-    level). Returns chains [{level: orbit}], in increasing mean C_eff at
-    their first level: at each level the closest pair (mean C_eff) of a chain present at the level
+    level). Returns chains [{level: orbit}], by their first level and then their mean C_eff
+    there: at each level the closest pair (mean C_eff) of a chain present at the level
     before and an orbit of this level is joined first, then the closest among the rest; orbits left
     over start chains of their own."""
     chains, prev = [], None
+    mean = lambda o: o["stats"]["C_eff"][0]                          # noqa: E731
     for lv, orbits in levels:
-        mean = lambda o: o["stats"]["C_eff"][0]                      # noqa: E731
         open_ = [c for c in chains if prev in c]
         pairs = sorted(((abs(mean(c[prev]) - mean(o)), ci, oi) for ci, c in enumerate(open_)
                         for oi, o in enumerate(orbits)), key=lambda t: t[0])
