@@ -9,7 +9,8 @@ with the Jacobian rebuilt every 25 steps (the default) and, with --fresh, every 
 policies named by --policies (POLICIES: also the force Jacobians alone afresh every step, all or the
 tips' (ForceRefresh, a diagnostic), or used in solves iterated on the old LU (RefreshedSolve, a
 prototype); a smaller growth of h per step; a milder cut of h after a trial stage left the domain;
-J from the mobility's near field only, cut sharply or tapered (NearMobility: would a sparse W do?)). Printed per run: accepted steps and steps per γ̇t, rejected steps split into those that failed the error test
+J from the mobility's near field only, cut sharply or tapered (NearMobility: would a sparse W do?);
+a step rejected with an old J retried at the same h with a new one (same, same10)). Printed per run: accepted steps and steps per γ̇t, rejected steps split into those that failed the error test
 and those whose trial stage left the model's domain (the energy scheme's Voronoi area ≤ 0, or not
 finite: RosenbrockW's rejected_domain), Jacobian builds, LU factorisations, the median accepted
 step, wall time; and, at --samples times, the velocity's local part at the nodes,
@@ -18,11 +19,12 @@ maximum over the median, and the maximum's distance from the nearer tip (c). A s
 the tips' resolution at rest: the radius of curvature of the spheroid's tip, a²/c with
 a = c/r_p, over the length of the tip's edges.
 With --from DIR (a run folder: its trajectory.h5, else restart.h5), the runs start instead from that
-run's checkpoint, --steps accepted steps each with the Jacobian every 25 steps and every step, or
---policies (the stored J where the file has one): γ̇t advanced, wall time, γ̇t per hour, rejections, builds.
+run's checkpoint, --steps accepted steps (or --span γ̇t: the same interval for every policy) each
+with the Jacobian every 25 steps and every step, or --policies (the stored J where the file has one): γ̇t advanced, wall time, γ̇t per hour, rejections, builds.
 
     .venv/bin/python benchmarks/bench_step_limits.py --from results/ladder/C1-L4-energy --steps 12
     .venv/bin/python benchmarks/bench_step_limits.py --levels 3 --policies 25 1 K tipK Kgm g2
+    .venv/bin/python benchmarks/bench_step_limits.py --from results/ladder/C1-L4-meyer --span 4 --policies 25 same10
 
 One thread (numba and BLAS), one measurement each: the machine may be busy, compare the step counts.
 """
@@ -296,7 +298,10 @@ POLICIES = {"25": (25, 4.0, 0.2, None),         # the defaults
             "1taper4": (1, 4.0, 0.2, -4.0),     # … and rebuilt every step
             "1taper2": (1, 4.0, 0.2, -2.0),
             "keep3": (25, 4.0, 0.2, "keep3"),   # h kept (the LU reused) while the proposed change is within
-            "keep4": (25, 4.0, 0.2, "keep4")}   # −10 … +200 % / −10 … +300 % (the default: −10 … +100 %)
+            "keep4": (25, 4.0, 0.2, "keep4"),   # −10 … +200 % / −10 … +300 % (the default: −10 … +100 %)
+            "same": (25, 4.0, 0.2, "same"),     # a step rejected with an old J is retried at the same h with a
+            "same10": (25, 4.0, 0.2, "same10")}  # new one (RosenbrockW.retry_same_h; cut only if that fails);
+                                                # same10: at the same h where e ≤ 10, else at h / 2
 KEEP_H = {"keep3": (0.9, 3.0), "keep4": (0.9, 4.0)}
 
 
@@ -308,6 +313,9 @@ def configure(st, model, policy, tip_radius=0.1):
         return None
     if refresh in KEEP_H:
         st.keep_h = KEEP_H[refresh]
+        return None
+    if refresh in ("same", "same10"):
+        st.retry_same_h = np.inf if refresh == "same" else 10.0
         return None
     if isinstance(refresh, float):
         return NearMobility(st, model, abs(refresh), taper=refresh < 0)
@@ -358,9 +366,10 @@ def run_row(level, scheme, t_end, policy, samples, tip_radius=0.1):
             "h_med": float(np.median(hs)), "wall": wall, "u_loc": worst}
 
 
-def from_checkpoint(run_dir, n_steps, policy):
-    """Advance n_steps accepted steps from the checkpoint of run_dir's run (its configuration, with
-    the Jacobian and step policy ``policy``): {"t0", "t1", "wall", "counts" (counter increments)}."""
+def from_checkpoint(run_dir, n_steps, policy, span=None):
+    """Advance n_steps accepted steps (or, with span, until γ̇t has grown by span: the same interval
+    for every policy) from the checkpoint of run_dir's run (its configuration, with the Jacobian and
+    step policy ``policy``): {"t0", "t1", "steps", "wall", "counts" (counter increments)}."""
     from bim_capsule.dynamics.model import CapsuleModel
     from bim_capsule.dynamics.rosenbrock import make_implicit_stepper
     from bim_capsule.io.config import loads_config
@@ -375,8 +384,13 @@ def from_checkpoint(run_dir, n_steps, policy):
     configure(st, model, policy)
     st.restore({k: v for k, v in traj["checkpoint"].items() if not k.startswith("last_")})
     before, t0, w0 = dict(st.counters), st.t, time.perf_counter()
-    for _ in range(n_steps):
-        st.step()
+    if span:
+        st.t_stop = t0 + span
+        while st.t < st.t_stop - 1e-12:
+            st.step()
+    else:
+        for _ in range(n_steps):
+            st.step()
     return {"t0": t0, "t1": st.t, "wall": time.perf_counter() - w0,
             "counts": {k: st.counters[k] - before[k] for k in st.counters}}
 
@@ -412,24 +426,30 @@ def main():
                          "steps old) and takes new force Jacobians ('K only' counts those); nearR / taperR: J "
                          "from the mobility's blocks within R mean edge lengths, cut sharply / tapered "
                          "(Wendland), 1taperR: the same rebuilt every step (NearMobility); keep3 / keep4: h (and "
-                         "its LU) kept while the proposed change is within −10 … +200 % / +300 % (default +100 %)")
+                         "its LU) kept while the proposed change is within −10 … +200 % / +300 % (default +100 %); "
+                         "same / same10: a step rejected with an old J retried with a new one at the same h (same10: "
+                         "where e ≤ 10, else at h/2; RosenbrockW.retry_same_h)")
     ap.add_argument("--tip-radius", type=float, default=0.1,
                     help="tipK: nodes within this distance of a tip at rest (c, default 0.1)")
     ap.add_argument("--samples", type=int, default=10, help="times at which the local velocity is measured")
     ap.add_argument("--from", dest="run_dir", help="start from this run folder's checkpoint instead")
     ap.add_argument("--steps", type=int, default=12, help="with --from: accepted steps per run (default 12)")
+    ap.add_argument("--span", type=float, help="with --from: run each policy over this γ̇t from the checkpoint "
+                                               "instead of --steps steps (the same interval for all)")
     a = ap.parse_args()
     if not a.t > 0 or a.samples < 1 or a.steps < 1:
         ap.error("--t must be > 0, --samples ≥ 1 and --steps ≥ 1")
     from threadpoolctl import threadpool_limits
     if a.run_dir:
-        print(f"from the checkpoint of {a.run_dir}, {a.steps} steps each, one thread")
-        print(f"{'policy':>7} {'γ̇t from':>9} {'to':>9} {'wall s':>7} {'γ̇t/h':>7} {'rejected':>8} {'domain':>6} {'Js':>4} {'LUs':>4}")
+        each = f"over γ̇t {a.span:g}" if a.span else f"{a.steps} steps"
+        print(f"from the checkpoint of {a.run_dir}, {each} each, one thread")
+        print(f"{'policy':>7} {'γ̇t from':>9} {'to':>9} {'steps':>5} {'wall s':>7} {'γ̇t/h':>7} {'rejected':>8} "
+              f"{'domain':>6} {'Js':>4} {'LUs':>4}")
         with threadpool_limits(limits=1, user_api="blas"):
             for policy in a.policies or ["25", "1"]:
-                r = from_checkpoint(a.run_dir, a.steps, policy)
+                r = from_checkpoint(a.run_dir, a.steps, policy, a.span)
                 c = r["counts"]
-                print(f"{policy:>7} {r['t0']:>9.4f} {r['t1']:>9.4f} {r['wall']:>7.0f} "
+                print(f"{policy:>7} {r['t0']:>9.4f} {r['t1']:>9.4f} {c['steps']:>5} {r['wall']:>7.0f} "
                       f"{(r['t1'] - r['t0']) / r['wall'] * 3600:>7.2f} {c['rejected']:>8} "
                       f"{c['rejected_domain']:>6} {c['jacobians']:>4} {c['factorizations']:>4}", flush=True)
         return

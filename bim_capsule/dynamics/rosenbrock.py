@@ -134,6 +134,10 @@ class RosenbrockW:
             raise ValueError(f"domain_cut must be in (0, 1), got {domain_cut!r}")
         self.filter_error = bool(filter_error)
         self.keep_h = keep_h
+        #: a prototype (benchmarks/bench_step_limits.py "same", "same10"): a step rejected with an old
+        #: Jacobian is tried again with a new one at the same h — where its error estimate was at most
+        #: retry_same_h (inf: always), else at half h — and cut as usual only if that fails too; 0: off
+        self.retry_same_h = 0.0
         self.near_plan = near_plan if plan_rebuild > 0 else None
         self.plan_rebuild = float(plan_rebuild)
         self.reject_on = tuple(reject_on)
@@ -300,8 +304,12 @@ class RosenbrockW:
             self.counters["rejected_repeat"] += tries > 0
             self.counters["rejected_new_j"] += self.jac_age == 0
             tries += 1
-            self.h = h * min(1.0, max(min(0.2, self.domain_cut), fac))
-            if self.jac_age > 0:
+            stale = self.jac_age > 0
+            if self.retry_same_h and stale and not domain:
+                self.h = h if e <= self.retry_same_h else 0.5 * h
+            else:
+                self.h = h * min(1.0, max(min(0.2, self.domain_cut), fac))
+            if stale:
                 self._new_jacobian(after_rejection=True)
         t0, x0, u0 = self.t, self.x, self.u
         self.t = self.t + h if self.t + h < self.t_stop else self.t_stop
