@@ -426,7 +426,7 @@ def main():
                          "steps old) and takes new force Jacobians ('K only' counts those); nearR / taperR: J "
                          "from the mobility's blocks within R mean edge lengths, cut sharply / tapered "
                          "(Wendland), 1taperR: the same rebuilt every step (NearMobility); keep3 / keep4: h (and "
-                         "its LU) kept while the proposed change is within −10 … +200 % / +300 % (default +100 %); "
+                         "its LU) kept while the proposed change is within −10 … +200 %% / +300 %% (default +100 %%); "
                          "same / same10: a step rejected with an old J retried with a new one at the same h (same10: "
                          "where e ≤ 10, else at h/2; RosenbrockW.retry_same_h)")
     ap.add_argument("--tip-radius", type=float, default=0.1,
