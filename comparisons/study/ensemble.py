@@ -269,7 +269,9 @@ def orbit_lines(spreads):
                     continue
                 changes, verdicts = [], []
                 for la, lb in zip(lvs, lvs[1:]):
-                    a, b = (ch[la]["stats"].get(key) if la in ch else None), (ch[lb]["stats"].get(key) if lb in ch else None)
+                    if la not in ch or lb not in ch:
+                        continue
+                    a, b = ch[la]["stats"].get(key), ch[lb]["stats"].get(key)
                     if a is None or b is None:
                         continue
                     if a[2] < 2 or b[2] < 2:
@@ -278,9 +280,8 @@ def orbit_lines(spreads):
                     c, v = _change_cells(la, lb, a, b, ch[la]["values"][key], ch[lb]["values"][key])
                     changes.append(c)
                     verdicts.append(v)
-                only = f"level {min(ch)} only"
                 L.append(f"| {_orbit_name(ci)} | {LABELS[key]} | " + " | ".join(_orbit_cell(x) for x in st)
-                         + " | " + ("; ".join(changes) or f"– (orbit found at {only})") + " | "
+                         + " | " + ("; ".join(changes) or f"– (orbit found at level {min(ch)} only)") + " | "
                          + ("; ".join(verdicts) or "–") + " |")
         L += [""] + ["- orbit " + _orbit_name(ci) + ": " + "; ".join(
             f"level {lv}: {', '.join(ch[lv]['cases'])}" for lv in lvs if lv in ch) for ci, ch in enumerate(chains)] + [""]
