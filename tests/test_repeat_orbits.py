@@ -1,4 +1,4 @@
-"""Which long-time orbit each repeat reached (comparisons/study/orbits.py, the gap rule) and the
+"""Which long-time orbit each repeat of one start reached (comparisons/study/orbits.py, the gap rule) and the
 per-orbit means of the ladder report and the Findings (comparisons/study/ensemble.py)."""
 from types import SimpleNamespace
 
