@@ -137,12 +137,19 @@ def scheme_lines(spreads):
                 if len(have) < 2:
                     continue
                 cells = [_mean_cell(x) for x in st]
-                w = welch(have[0], have[1])
-                diff = (f"{100 * w['d'] / abs(have[0][0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
-                        + ("differ" if w["p"] < P_SHOWN else "no difference shown")) if have[0][0] else "–"
-                L.append(f"| {LABELS[key]} | {lv} | " + " | ".join(cells) + f" | {diff} |")
+                L.append(f"| {LABELS[key]} | {lv} | " + " | ".join(cells) + f" | {_scheme_diff(*have[:2])} |")
         L.append("")
     return L
+
+
+def _scheme_diff(a, b):
+    """The difference cell of two schemes' samples a, b ((mean, s, n) each): b − a in per cent of
+    a with Welch's t, ν, p and whether they differ (p < P_SHOWN); "–" where a's mean is 0."""
+    if not a[0]:
+        return "–"
+    w = welch(a, b)
+    return (f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
+            + ("differ" if w["p"] < P_SHOWN else "no difference shown"))
 
 
 def _label(k):
@@ -205,15 +212,16 @@ def _change_cells(la, lb, a, b, xa, xb):
     return change, f"L{la}→L{lb}: change {shown}; {five}"
 
 
-def orbit_groups(spreads):
-    """{model (as ensemble_groups): (levels [(level, orbits)], chains)} for the groups of
-    ensemble_groups where the repeats of at least one level fall into two or more orbits
-    (orbits.orbit_samples, the gap rule; chains: orbits.orbit_chains)."""
+def orbit_groups(spreads, split_only=True):
+    """{model (as ensemble_groups): (g, levels, chains)}: g the group's [(level, entry)], levels
+    [(level, orbits)] (orbits.orbit_samples, the gap rule), chains orbits.orbit_chains of them; for
+    the groups where the repeats of at least one level fall into two or more orbits, or with
+    split_only False for every group of ensemble_groups."""
     out = {}
     for k, g in ensemble_groups(spreads).items():
         levels = [(lv, orbit_samples(e, SPREAD_KEYS)) for lv, e in g]
-        if any(len(o) > 1 for _, o in levels):
-            out[k] = (levels, orbit_chains(levels))
+        if not split_only or any(len(o) > 1 for _, o in levels):
+            out[k] = (g, levels, orbit_chains(levels))
     return out
 
 
@@ -253,9 +261,9 @@ def orbit_lines(spreads):
          "between the two gives the same orbits. The orbits of successive levels are matched one to "
          "one by the closest mean C_eff; an orbit without a partner is shown at its own level only. "
          "Means, changes and verdicts as above.", ""]
-    for k, (levels, chains) in groups.items():
+    for k, (g, levels, chains) in groups.items():
         lvs = [lv for lv, _ in levels]
-        ent = dict(ensemble_groups(spreads)[k])
+        ent = dict(g)
         how = "; ".join(f"level {lv}: {len(o)} orbit{'s' if len(o) > 1 else ''} of "
                         f"{' + '.join(str(len(x['runs'])) for x in o)} runs, {_gaps_text(ent[lv], o)}"
                         for lv, o in levels)
@@ -308,11 +316,7 @@ def scheme_orbit_lines(spreads):
                     a, b = (ch[x]["stats"].get(key) for x in schemes)
                     if a is None or b is None:
                         continue
-                    diff = "– (one run)"
-                    if min(a[2], b[2]) >= 2 and a[0]:
-                        w = welch(a, b)
-                        diff = (f"{100 * w['d'] / abs(a[0]):+.1f} % ({w['t']:+.1f}, {w['nu']:.1f}, {w['p']:.2g}); "
-                                + ("differ" if w["p"] < P_SHOWN else "no difference shown"))
+                    diff = _scheme_diff(a, b) if min(a[2], b[2]) >= 2 and a[0] else "– (one run)"
                     rows.append(f"| {LABELS[key]} | {lv} | {_orbit_cell(a)} | {_orbit_cell(b)} | {diff} |")
         if rows:
             C, shape, r_p, K, Ca = k
@@ -336,7 +340,7 @@ def orbit_changes(spreads, key="C_eff"):
     "cases_lo", "cases_hi", and welch's keys}], and the orbits found at one level only as
     {"model", "orbit", "only" (level), "a", "cases"}."""
     out = []
-    for k, (levels, chains) in orbit_groups(spreads).items():
+    for k, (_, levels, chains) in orbit_groups(spreads).items():
         lvs = [lv for lv, _ in levels]
         for ci, ch in enumerate(chains):
             if len(ch) == 1:

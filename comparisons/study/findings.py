@@ -594,7 +594,8 @@ def _ensemble_text(recs):
     """The mesh row's comparison of the means over repeats of one start (comparisons/study/ensemble.py:
     Welch's test) for C_eff, and the records it rests on; ("", []) without repeats at two levels."""
     from .ensemble import P_SHOWN, level_changes, orbit_changes     # ensemble imports this module
-    changes = level_changes(_run_spreads(recs))
+    spreads = _run_spreads(recs)
+    changes = level_changes(spreads)
     if not changes:
         return "", []
     names = {f"{r['study']}/{r['case']}": r for r in recs}
@@ -606,7 +607,7 @@ def _ensemble_text(recs):
                      + ("the mesh moves the mean long-time orbit (change shown)" if c["p"] < P_SHOWN else
                         "no change of the mean shown"))
     orbits = [f"K {c['model'][3]:g}, Ca {c['model'][4]:g}, {c['model'][5]} bending, orbit {c['orbit']}: "
-              + _orbit_change(c) for c in orbit_changes(_run_spreads(recs))]
+              + _orbit_change(c) for c in orbit_changes(spreads)]
     return ("means over repeats of one start (Welch's test, ladder report): " + "; ".join(parts)
             + ("; where a level's repeats reached different orbits (the ladder report's gap rule), per "
                "orbit: " + "; ".join(orbits) if orbits else "")), used
@@ -618,8 +619,8 @@ def _orbit_change(c):
     from .ensemble import P_SHOWN                    # ensemble imports this module
     if "only" in c:
         m, sd, n = c["a"]
-        return (f"found at level {c['only']} only (no other level's repeats of that start reached it), C_eff {m:.3g}" + (f" ± {sd / math.sqrt(n):.2g}" if sd else "")
-                + f" [{n} run{'s' if n > 1 else ''}]")
+        return (f"found at level {c['only']} only (no other level's repeats of that start reached it), "
+                f"C_eff {m:.3g}" + (f" ± {sd / math.sqrt(n):.2g}" if sd else "") + f" [{n} run{'s' if n > 1 else ''}]")
     return _mean_change(c) + (": change shown" if c["p"] < P_SHOWN else ": no change shown")
 
 

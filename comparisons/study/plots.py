@@ -146,23 +146,20 @@ def plot_early(groups, stem):
 
 
 def plot_repeats(spreads, stem):
-    """The repeats of one start per level (ensemble.ensemble_groups): each run's C_eff and ℓ_eff ±
-    its own standard error against the level (spread sideways), coloured by its long-time orbit
-    (orbits.py's gap rule, the orbits of successive levels matched: orbit_chains), with each orbit's
+    """The repeats of one start per level (ensemble.orbit_groups, every group): each run's C_eff and
+    ℓ_eff ± its own standard error against the level (spread sideways), coloured by its long-time
+    orbit (orbits.py's gap rule, the orbits of successive levels matched: orbit_chains), with each orbit's
     mean ± its standard error s/√n as a bar; one column per group (PNG + PDF). None without groups."""
     import numpy as np
     from matplotlib.figure import Figure
     from ..plots.save import save_figure
-    from .ensemble import _orbit_name, ensemble_groups
-    from .orbits import orbit_chains, orbit_samples
-    groups = ensemble_groups(spreads)
+    from .ensemble import _orbit_name, orbit_groups
+    groups = orbit_groups(spreads, split_only=False)
     if not groups:
         return None
     fig = Figure(figsize=(3.6 * len(groups) + 0.8, 6.0))
     colours = ["tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange"]
-    for j, (k, g) in enumerate(groups.items()):
-        per = [(lv, orbit_samples(e, ["C_eff", "l_eff"])) for lv, e in g]
-        chains = orbit_chains(per)
+    for j, (k, (g, _, chains)) in enumerate(groups.items()):
         entries = dict(g)
         for i, (key, name) in enumerate((("C_eff", "C_eff"), ("l_eff", "ℓ_eff"))):
             ax = fig.add_subplot(2, len(groups), i * len(groups) + j + 1)

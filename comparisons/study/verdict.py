@@ -106,13 +106,10 @@ def mean_rows(spreads):
     """Verdict table rows of the means over repeats of one start, per orbit where a level's repeats
     split (ensemble.orbit_groups; one orbit, the plain mean, where none does): [(label, levels,
     class cell, cells per WINDOW key)]."""
-    from .ensemble import _label, _orbit_name, ensemble_groups
-    from .orbits import orbit_chains, orbit_samples
+    from .ensemble import _label, _orbit_name, orbit_groups
     out = []
-    for k, g in ensemble_groups(spreads).items():
+    for k, (g, per, chains) in orbit_groups(spreads, split_only=False).items():
         levels = [lv for lv, _ in g]
-        per = [(lv, orbit_samples(e, [key for key, _ in WINDOW])) for lv, e in g]
-        chains = orbit_chains(per)
         split = any(len(o) > 1 for _, o in per)
         for ci, ch in enumerate(chains):
             if len(ch) < 2:
