@@ -253,8 +253,10 @@ def test_study_report_rewrites_a_ladder_report_from_what_is_on_disk_keeping_comm
 
 def test_window_verdict_counts_the_errors_of_each_change():
     from comparisons.study.verdict import window_verdict
-    # level 2 → 3 changes 2 %, level 3 → 4 0.5 %, errors small: level 2, and the band printed
-    assert window_verdict([2.04, 2.0, 1.99], [0.002, 0.002, 0.002], [2, 3, 4]).startswith("level 2 (so level 4 too)")
+    # level 2 → 3 changes 2 %, level 3 → 4 0.5 %, errors small: level 2, and the band printed is
+    # the largest from level 2 on (2 % + 2σ of the Richardson value 1.9867), not the last (0.79 %)
+    assert window_verdict([2.04, 2.0, 1.99], [0.002, 0.002, 0.002], [2, 3, 4]) == \
+        "level 2 (so level 4 too): changes ≤ 2.3 % incl. 2σ"
     # the first change 10 % (resolved), the second within: from level 3
     assert window_verdict([2.2, 2.0, 1.99], [0.002] * 3, [2, 3, 4]).startswith("level 3 (so level 4 too)")
     # the same 1 % change with errors of 5 % each is not a convergence: undecided, band given

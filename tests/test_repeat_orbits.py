@@ -136,6 +136,11 @@ def test_the_verdict_of_the_means_uses_welchs_test_per_change():
     assert mean_verdict([None, (1.0, 0.1, 3)], [2, 3]) == "–"
     # three levels: within 5 % only from the level after which every change is
     assert mean_verdict([(0.8, 0.01, 4), (1.0, 0.01, 4), (1.005, 0.01, 4)], [2, 3, 4]).startswith("level 3 (so level 4 too)")
+    # within 5 % from level 2 over two changes: the band printed is the larger (the first), not the last
+    m = [(1.0, 0.002, 4), (1.02, 0.002, 4), (1.021, 0.002, 4)]
+    w1 = welch(m[0], m[1])
+    assert mean_verdict(m, [2, 3, 4]) == (f"level 2 (so level 4 too): changes ≤ "
+                                          f"{100 * (0.02 + w1['t95'] * w1['se']) / 1.021:.2g} % incl. t·σ")
     spreads = run_to_run(_records(_runs(2, [1.0, 1.02, 1.01]) + _runs(3, [0.5, 0.51, 1.0, 1.02])), min_runs=2)
     rows = mean_rows(spreads)
     assert [(r[0].split(": ")[-1], r[1], r[2]) for r in rows] == [("repeats' means, orbit A", [2, 3], "means of 3/2 runs")]

@@ -22,8 +22,10 @@ alpha, beta, level, C, the orbit type and the convergence of C_eff over successi
 window) and CASE/figures/; the study writes NAME/figures/ (C_eff and ℓ_eff maps, convergence,
 overview), NAME/study.json and NAME/report.md, whose numbers all come from the analysis files.
 
-Where each piece lives (every module below is re-exported here: `from comparisons import study as
-S; S.load_study(...)`):
+Where each piece lives (the entry points of spec, state, case_analysis, tables, plots, report,
+cost, index and runner are re-exported here: `from comparisons import study as S;
+S.load_study(...)`; the analysis modules ladder, ensemble, orbits, early, verdict and findings are
+imported by name, `from comparisons.study import verdict`):
 
     spec.py      the study file: StudyError, AnalysisSpec (window, convergence, extension),
                  ReportSpec, Case, Study; parse_study, expand_grid, set_override, resolve_config,
@@ -48,6 +50,11 @@ S; S.load_study(...)`):
                  orbit_groups, orbit_lines, orbit_changes, scheme_orbit_lines
     orbits.py    which long-time orbit each repeat reached: split_orbits (the gap rule, Z_SPLIT),
                  orbit_samples, orbit_chains (orbits of successive levels matched)
+    verdict.py   where each ladder answer is converged to 5 %: window_verdict, class_verdict,
+                 early_verdict, mean_verdict (and mean_rows, per orbit), verdict_lines
+    findings.py  results/REPORT.md's Findings (the study's questions answered from the analysis
+                 files): run_to_run, straight_tumbling, long_time_orbits, drift, slopes,
+                 deviations, mesh_convergence, level2_caveats, findings_lines
     early.py     short-time mesh convergence of the trajectories: extract_early, refresh_early,
                  read_early (CASE/early.h5), early_table, early_lines
     plots.py     study figures: plot_map, plot_convergence, plot_overview, plot_early, study_figures

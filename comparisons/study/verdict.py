@@ -37,15 +37,16 @@ def _pct(x):
 
 
 def _first_within(changes, scale):
-    """The coarsest level from which every change's band (change + its error term) is within
-    REL_TOL of scale: changes [(level, |change|, error, band or None without an error)] between
-    successive levels, coarsest first; None when the last one is not."""
-    first = None
+    """(The coarsest level from which every change's band (change + its error term) is within
+    REL_TOL of scale, the largest of those bands): changes [(level, |change|, error, band or None
+    without an error)] between successive levels, coarsest first; (None, None) when the last one
+    is not."""
+    first, worst = None, None
     for la, _, _, band in reversed(changes):
         if band is None or band > REL_TOL * scale:
             break
-        first = la
-    return first
+        first, worst = la, band if worst is None else max(worst, band)
+    return first, worst
 
 
 def window_verdict(vals, ses, levels):
@@ -62,11 +63,11 @@ def window_verdict(vals, ses, levels):
     for (la, a, sa), (_, b, sb) in zip(have, have[1:]):
         sd = (sa ** 2 + sb ** 2) ** 0.5 if sa is not None and sb is not None else None
         changes.append((la, abs(b - a), sd, abs(b - a) + Z_RESOLVED * sd if sd is not None else None))
-    first, last_band = _first_within(changes, scale), changes[-1][1:]
+    (first, worst), last_band = _first_within(changes, scale), changes[-1][1:]
     finest = have[-1][0]
     if first is not None:
         more = f" (so level {finest} too)" if first < finest else ""
-        return f"level {first}{more}: changes ≤ {_pct(last_band[2] / scale)} incl. 2σ"
+        return f"level {first}{more}: changes ≤ {_pct(worst / scale)} incl. 2σ"
     d, sd, band = last_band
     if sd is not None and d > Z_RESOLVED * sd:
         return f"not by level {finest}: last change {_pct(d / scale)} ({d / sd:.1f}σ)"
@@ -89,11 +90,11 @@ def mean_verdict(samples, levels):
     for (la, a), (_, b) in zip(have, have[1:]):
         w = welch(a, b) if min(a[2], b[2]) >= 2 else None
         changes.append((la, abs(b[0] - a[0]), w, abs(b[0] - a[0]) + w["t95"] * w["se"] if w else None))
-    first, last = _first_within(changes, scale), changes[-1][1:]
+    (first, worst), last = _first_within(changes, scale), changes[-1][1:]
     finest = have[-1][0]
     if first is not None:
         more = f" (so level {finest} too)" if first < finest else ""
-        return f"level {first}{more}: changes ≤ {_pct(last[2] / scale)} incl. t·σ"
+        return f"level {first}{more}: changes ≤ {_pct(worst / scale)} incl. t·σ"
     d, w, band = last
     if w is None:
         return f"undecided: last change {_pct(d / scale)}, one run at a level"
