@@ -140,7 +140,8 @@ def test_children_tile_the_triangle():
     assert CHILDREN.shape == (4, 3, 3)
     np.testing.assert_allclose(CHILDREN.sum(axis=2), 1.0)
     P = CHILDREN @ np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])   # corners in the plane
-    areas = 0.5 * np.abs(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]))
+    e1, e2 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+    areas = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])   # 2-D cross product
     np.testing.assert_allclose(areas, 0.125)
     bary, w = composite_child_rule(7)
     assert abs(w.sum() - 1.0) < 1e-15 and _max_moment_error((bary, w), 5) < 1e-15
