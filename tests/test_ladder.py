@@ -405,3 +405,25 @@ def test_cb_ladder_finds_the_order_and_limit_of_a_second_order_sequence():
     assert d == pytest.approx([-0.12, -0.03]) and p == pytest.approx(2.0) and lim == pytest.approx(1.0)
     for bad in ([1.0, 1.1, 1.05], [1.0, 1.01, 1.05]):
         assert mod.order_and_limit(np.array(bad))[1:] == (None, None)
+
+
+def test_cb_ladder_with_one_l_reads_c_b_of_an_exact_jeffery_orbit():
+    """tools/cb_ladder.cb_periods with a given ℓ: on the exact Jeffery orbit (C 0.5, ℓ 3) C_b per
+    period is C/(1 + C) = 1/3 at the orbit's own ℓ, and another ℓ moves it (so ℓ is what it uses);
+    the level comes from the configuration."""
+    import importlib.util
+    from bim_capsule.io.config import RunConfig, dumps_config
+    from comparisons.theory.jeffery import exact_orbit
+    spec = importlib.util.spec_from_file_location("cb_ladder", os.path.join(
+        os.path.dirname(__file__), "..", "tools", "cb_ladder.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    t = np.linspace(0.0, 120.0, 12001)
+    traj = {"t": t, "p": exact_orbit(t, 3.0, 0.5, phi0=0.3), "attrs": {"config": dumps_config(RunConfig())}}
+    t0, cb, level, l = mod.cb_periods("run", traj, 120.0, l=3.0)
+    assert len(cb) >= 3 and l == 3.0 and level == RunConfig().capsule.level
+    np.testing.assert_allclose(cb, 1.0 / 3.0, atol=2e-4)
+    assert np.all(np.diff(t0) > 0)
+    assert abs(mod.cb_periods("run", traj, 120.0, l=4.0)[1].mean() - 1.0 / 3.0) > 0.01
+    with pytest.raises(ValueError, match="below --t-max"):
+        mod.cb_periods("run", traj, 200.0, l=3.0)
